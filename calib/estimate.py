@@ -99,12 +99,19 @@ class Estimate:
         return gain_from_p(self.replay.p)
 
 
-def _blocks(allowed: BoolArray) -> list[IntArray]:
-    """Measurement indices of each run of consecutive allowed intervals (with its start)."""
+def _blocks(allowed: BoolArray, restart: BoolArray) -> list[IntArray]:
+    """Measurement indices of each run of consecutive allowed intervals (with its start).
+
+    A turn since the previous measurement (``restart``) starts a new run there.
+    """
     out: list[IntArray] = []
     current: list[int] = []
     for k in range(allowed.size):
-        if allowed[k]:
+        if allowed[k] and restart[k]:
+            if current:
+                out.append(np.array(current, dtype=np.int64))
+            current = [k]
+        elif allowed[k]:
             current = current or ([k - 1] if k > 0 else [])
             current.append(k)
         elif current:
@@ -145,7 +152,7 @@ def orientation_noise(extraction: Extraction) -> OrientationNoise:
     intercepts).
     """
     inputs = extraction.inputs
-    blocks = _blocks(np.asarray(inputs.allowed))
+    blocks = _blocks(np.asarray(inputs.allowed), np.asarray(inputs.restart))
     if not blocks:
         return OrientationNoise(math.nan, 0, math.nan, 0)
     recorded = np.cumsum(inputs.recorded) - np.asarray(inputs.recorded_tail)

@@ -11,13 +11,13 @@ from calib.errors import CalibError
 from calib.robot_config import drive_config, filter_config
 from formats.robot import Robot
 from formats.run import RunLog
-from replay._types import FloatArray
+from replay._types import BoolArray, FloatArray
 from replay.engine import AdaptationInputs
 from replay.mrac import U1Form, p_from_gains, u1_measured, u1_model
-from replay.segments import SegmentTest, is_adaptation_interval
+from replay.segments import SegmentTest, is_adaptation_interval, turning_samples
 from replay.sonar import orientation_series
 
-__all__ = ["COMMAND_TEST", "RATE_TEST", "Extraction", "adaptation_inputs"]
+__all__ = ["COMMAND_TEST", "RATE_TEST", "TURN_COUNTS", "Extraction", "adaptation_inputs"]
 
 COMMAND_TEST = SegmentTest()
 """Straight, constant-command test on recorded commands (the simulator's own)."""
@@ -26,6 +26,10 @@ RATE_TEST = SegmentTest(max_turn_ratio=0.02, max_command_variation=0.05, min_com
 """The same test on encoder rates (0.1 s averages) when the log has no commands."""
 
 _RATE_BLOCK = 0.1  # s
+
+TURN_COUNTS = 5.0
+"""Encoder heading change beyond the recorded gains' (counts of one wheel) that marks an
+interval without commands as turned."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,38 @@ def _rates_straight(run: RunLog, rows: slice) -> bool:
     return is_adaptation_interval(RATE_TEST, rates)
 
 
+def _turned_since_previous(
+    run: RunLog, robot: Robot, times: FloatArray, valid: BoolArray
+) -> BoolArray:
+    """Per valid measurement: whether the robot was turned since the previous valid one.
+
+    With commands, a turn is any command sample whose turn ratio exceeds the segment test's
+    (a commanded turn, an arc, a wall follower's correction). Without commands, the encoders
+    tell: over the interval between two measurements (valid or not), the encoder heading
+    change beyond what the recorded gains explain, ``(ds^R - ds^L)/b - p_rec (ds^L + ds^R)/b``,
+    exceeds :data:`TURN_COUNTS` counts of one wheel (a tracked straight line leaves it within
+    a count or two; the drift this tool estimates is invisible to the encoders).
+    """
+    t = run.time
+    stops = np.searchsorted(t, times, side="left")
+    if run.commands is not None:
+        turning = turning_samples(COMMAND_TEST, run.commands).astype(np.int64)
+        done = np.concatenate([[0], np.cumsum(turning)])
+        at = done[np.minimum(stops, t.size)]
+    else:
+        ticks = run.ticks.astype(np.float64)
+        step = np.diff(ticks, axis=0)
+        p_rec = _recorded_p(run, robot)[:-1]
+        excess = np.concatenate([[0.0], np.cumsum(step[:, 1] - step[:, 0] - p_rec * step.sum(1))])
+        at_time = np.interp(times, t, excess)
+        bounds = np.concatenate([[excess[0]], at_time])
+        turned = np.abs(np.diff(bounds)) > TURN_COUNTS
+        at = np.cumsum(turned)
+    index = np.flatnonzero(valid)
+    since = np.concatenate([[0], at[index[:-1]]]) if index.size else np.zeros(0, np.int64)
+    return np.asarray(at[index] - since > 0, dtype=bool)
+
+
 def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 1) -> Extraction:
     """Orientation measurements, interval inputs and segment tests of a recorded run.
 
@@ -112,6 +148,7 @@ def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 
     # Each valid measurement's step covers the interval since the previous measurement,
     # valid or discarded (a discarded one only skips its own step), as in the simulator.
     previous = np.concatenate([[np.nan], when[:-1]])[valid]
+    restart = _turned_since_previous(run, robot, series.time, valid)
     when, theta = when[valid], theta[valid]
     counts = np.column_stack([np.interp(when, t, ticks[:, i]) for i in (0, 1)])
     counts_prev = np.column_stack([np.interp(previous, t, ticks[:, i]) for i in (0, 1)])
@@ -137,7 +174,7 @@ def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 
                 command_sum = float(run.commands[max(stop - 1, 0)].sum())
                 u1_step[k] = float(u1_model(drive, command_sum, when[k] - previous[k], d, b))
         else:
-            allowed[k] = _rates_straight(run, slice(start, stop + 1))
+            allowed[k] = _rates_straight(run, slice(start, stop + 1)) and not restart[k]
     if when.size:
         u1_actual[0] = recorded[0] = 0.0
     inputs = AdaptationInputs(
@@ -149,6 +186,7 @@ def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 
         allowed=allowed,
         u1_tail=u1_tail,
         recorded_tail=recorded_tail,
+        restart=restart,
     )
     return Extraction(
         inputs=inputs,

@@ -47,6 +47,7 @@ from replay.mrac import (
     mrac_init,
     mrac_step,
     p_from_gains,
+    restart_reference,
     u1_measured,
     u1_model,
 )
@@ -171,6 +172,7 @@ __all__ = [
     "plant_step",
     "ramp_progress",
     "replay_adaptation",
+    "restart_reference",
     "run_scenario",
     "simulate",
     "sonar_ranges",

@@ -11,6 +11,15 @@ The exact law of :mod:`replay.mrac` is closed through that superposition. When t
 replayed ``p`` equals the recorded one the superposition vanishes and the replay
 reproduces the recorded gains.
 
+Steered runs: where something other than the adaptation turned the robot (a commanded turn,
+a wall follower's correction back to parallel), the heading after the turn is what the
+steering made it, whatever the gain: the superposition restarts there (the counterfactual
+heading equals the measured one at the window's mean time of the first measurement after the
+turn), and the reference model restarts at the first adaptation step after it
+(``theta_m = theta_cf + p_I u1``, so that step's error is 0 and only the drift along the new
+straight stretch is adapted against). The simulator's adaptive controller does the same, so a
+steered adaptive log is still reproduced exactly.
+
 Because the law is linear in the orientations and in the initial parameter for a fixed
 ``u1`` sequence, :func:`converged_parameter` finds the parameter the law settles on for this
 disturbance exactly, together with its sensitivity to each orientation measurement, by
@@ -25,7 +34,7 @@ import numpy as np
 
 from replay._types import ArrayLike, BoolArray, FloatArray
 from replay.errors import ConfigError
-from replay.mrac import MracConfig, MracState, mrac_step
+from replay.mrac import MracConfig, MracState, mrac_step, restart_reference
 
 __all__ = [
     "AdaptationInputs",
@@ -55,6 +64,11 @@ class AdaptationInputs:
             ``time[k]`` (rad). An orientation averages its window, so the superposition is
             evaluated at the window's mean time; None means 0 (instantaneous measurements).
         recorded_tail: ``p_rec * du1`` over the same span (rad); None means 0.
+        restart: Whether the robot was turned (by its commands, or as its encoders say)
+            since the previous valid measurement: the superposition restarts at ``k`` and the
+            reference model at the next adaptation step (``k`` itself when ``allowed[k]``,
+            after a turn in an interval that ended at a discarded measurement). None means
+            never (one straight stretch).
     """
 
     time: FloatArray
@@ -65,13 +79,16 @@ class AdaptationInputs:
     allowed: BoolArray
     u1_tail: FloatArray | None = None
     recorded_tail: FloatArray | None = None
+    restart: BoolArray | None = None
 
     def __post_init__(self) -> None:
-        """Check that all arrays have one entry per measurement; fill absent tails with 0."""
+        """Check that all arrays have one entry per measurement; fill absent ones with 0."""
         n = np.shape(self.time)
         for name in ("u1_tail", "recorded_tail"):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.zeros(n))
+        if self.restart is None:
+            object.__setattr__(self, "restart", np.zeros(n, dtype=bool))
         for name in (
             "theta",
             "u1_actual",
@@ -80,6 +97,7 @@ class AdaptationInputs:
             "allowed",
             "u1_tail",
             "recorded_tail",
+            "restart",
         ):
             if np.shape(getattr(self, name)) != n:
                 raise ConfigError(f"adaptation inputs: {name} has the wrong length")
@@ -152,16 +170,27 @@ def replay_adaptation(
         np.empty((*lead, n)),
         np.full((*lead, n), np.nan),
     )
+    restart = np.asarray(inputs.restart, dtype=bool)
+    turned = False
     for k in range(n):
-        if k > 0:
+        if restart[k]:
+            # The steering set the heading: no counterfactual offset at this window's mean.
+            offset = p * u1_tail[k] - recorded_tail[k]
+            turned = True
+        elif k > 0:
             offset = offset + p * inputs.u1_actual[k] - inputs.recorded[k]
         # Evaluated at the window's mean time: less the part of the interval after it.
         theta_cf = theta[..., k] + offset - (p * u1_tail[k] - recorded_tail[k])
         if inputs.allowed[k]:
             if state is None:
-                start = p * inputs.u1_step[k] + theta_cf if theta_m0 is None else theta_m0
+                start = p * inputs.u1_step[k] + theta_cf
+                if theta_m0 is not None and not turned:
+                    start = theta_m0
                 ref = np.broadcast_to(np.asarray(start, dtype=np.float64), lead).copy()
                 state = MracState(theta_m=ref, p_integral=p.copy(), p=p.copy())
+            elif turned:
+                state = restart_reference(state, theta_cf, inputs.u1_step[k])
+            turned = False
             state, e = mrac_step(
                 config, state, theta_cf, inputs.u1_step[k], gamma=gamma, gamma_p=gamma_p
             )

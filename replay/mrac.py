@@ -37,6 +37,7 @@ __all__ = [
     "mrac_init",
     "mrac_step",
     "p_from_gains",
+    "restart_reference",
     "u1_measured",
     "u1_model",
 ]
@@ -165,6 +166,29 @@ def mrac_step(
     p = p_integral + gp * e * v
     theta_m = state.theta_m + pm * v
     return MracState(theta_m=theta_m, p_integral=p_integral, p=p), e
+
+
+def restart_reference(state: MracState, theta: ArrayLike, u1: ArrayLike) -> MracState:
+    """Restart the reference model at the robot's heading, for a new straight stretch.
+
+    After something other than the adaptation turned the robot (a commanded turn, a wall
+    follower's correction), the reference heading of the new stretch is where the robot now
+    is, plus one step of the drift the law already expects: ``theta_m = theta + p_I u1``. The
+    next :func:`mrac_step` with the same ``theta`` and ``u1`` then has error 0, so only the
+    drift along the new stretch is adapted against; ``p_I`` is kept.
+
+    Args:
+        state: Adaptation state.
+        theta: Measured orientation at the restart (rad).
+        u1: Adaptation input of the coming interval (rad).
+
+    Returns:
+        The state with the new reference orientation (rad).
+    """
+    th = np.asarray(theta, dtype=np.float64)
+    v = np.asarray(u1, dtype=np.float64)
+    theta_m = np.broadcast_to(th + state.p_integral * v, np.broadcast(th, state.p_integral).shape)
+    return MracState(theta_m=theta_m.copy(), p_integral=state.p_integral, p=state.p)
 
 
 def u1_model(

@@ -10,10 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replay._types import ArrayLike
+from replay._types import ArrayLike, BoolArray
 from replay.errors import ConfigError
 
-__all__ = ["SegmentTest", "is_adaptation_interval"]
+__all__ = ["SegmentTest", "is_adaptation_interval", "turning_samples"]
 
 
 @dataclass(frozen=True)
@@ -59,3 +59,24 @@ def is_adaptation_interval(test: SegmentTest, commands: ArrayLike) -> bool:
     return bool(
         np.all(turn <= test.max_turn_ratio) and np.all(variation <= test.max_command_variation)
     )
+
+
+def turning_samples(test: SegmentTest, commands: ArrayLike) -> BoolArray:
+    """Which command samples turn the robot (a commanded turn, arc or steering correction).
+
+    Args:
+        test: Thresholds (``max_turn_ratio``).
+        commands: Wheel commands, shape ``(n, 2)`` (counts/s).
+
+    Returns:
+        Shape ``(n,)``: ``|R^L - R^R| / (|R^L| + |R^R|)`` exceeds ``max_turn_ratio``; a
+        sample with both commands 0 (standing still) or not finite does not turn.
+    """
+    r = np.asarray(commands, dtype=np.float64)
+    total = np.abs(r[:, 0]) + np.abs(r[:, 1])
+    difference = np.abs(r[:, 0] - r[:, 1])
+    with np.errstate(invalid="ignore"):
+        return np.asarray(
+            np.isfinite(difference) & (difference > test.max_turn_ratio * total) & (total > 0),
+            dtype=bool,
+        )

@@ -33,6 +33,7 @@ from replay.mrac import (
     mrac_init,
     mrac_step,
     p_from_gains,
+    restart_reference,
     u1_measured,
     u1_model,
 )
@@ -45,9 +46,10 @@ from replay.plant import (
     plant_init,
     plant_step,
 )
-from replay.segments import SegmentTest, is_adaptation_interval
+from replay.segments import SegmentTest, is_adaptation_interval, turning_samples
 from replay.sensors import WallSonarConfig, noisy_range, sonar_ranges
-from replay.sonar import SonarFilterConfig, orientation_from_windows
+from replay.sonar import SonarFilterConfig, WallSide, trimmed_mean, wall_distance, wall_orientation
+from replay.steering import SteeringConfig, steering_active, steering_rate
 
 __all__ = [
     "AdaptationTrace",
@@ -111,6 +113,8 @@ class SimConfig:
         feedforward: Scale commands by ``(1 + h ka kb) / (h ka kb)`` so the P loops reach
             the desired speed in steady state.
         start_pose: Initial pose (m, m, rad).
+        steering: The outer wall-following loop (:mod:`replay.steering`) on straight
+            segments, or None for none. Needs sonar orientations.
     """
 
     plant: PlantConfig = field(default_factory=PlantConfig)
@@ -129,6 +133,7 @@ class SimConfig:
     ramp_time: float = 0.5
     feedforward: bool = True
     start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    steering: SteeringConfig | None = None
 
     def __post_init__(self) -> None:
         """Validate cross-field constraints."""
@@ -137,6 +142,8 @@ class SimConfig:
             raise ConfigError(f"compensation gains must be positive, got {self.compensation}")
         if not (self.direct_period > 0 and self.direct_noise >= 0 and self.ramp_time >= 0):
             raise ConfigError("need direct_period > 0 s, direct_noise >= 0 rad, ramp_time >= 0 s")
+        if self.steering is not None and self.orientation_source is not OrientationSource.SONAR:
+            raise ConfigError("the wall follower (steering) needs sonar orientations")
         if self.adapt and self.coupling is None:
             raise ConfigError(
                 "adaptation needs the cross-coupling controller: the conventional controller "
@@ -269,6 +276,42 @@ class _Log:
         return self.floats(key, width).astype(np.int64)
 
 
+@dataclass
+class _Follower:
+    """Mutable wall-follower state local to one :func:`simulate` call.
+
+    Dead reckoning from the encoders (nominal geometry) carries the last sonar heading and
+    distance forward to the current control step.
+    """
+
+    side: int
+    heading: float = 0.0  # dead-reckoned heading (rad)
+    lateral: float = 0.0  # dead-reckoned y (m)
+    anchor: tuple[float, float, float, float] | None = None  # theta, distance, heading, y
+    distance0: float | None = None
+
+    def advance(self, delta_counts: FloatArray, rim: float, wheelbase: float) -> None:
+        step = delta_counts * rim
+        mid = self.heading + 0.5 * (step[1] - step[0]) / wheelbase
+        self.lateral += 0.5 * float(step[0] + step[1]) * math.sin(mid)
+        self.heading += float(step[1] - step[0]) / wheelbase
+
+    def measured(self, theta: float, distance: float) -> None:
+        if not (math.isfinite(theta) and math.isfinite(distance)):
+            return
+        self.anchor = (theta, distance, self.heading, self.lateral)
+        if self.distance0 is None:
+            self.distance0 = distance
+
+    def rate(self, config: SteeringConfig) -> float:
+        if self.anchor is None or self.distance0 is None:
+            return 0.0
+        theta0, distance, heading, lateral = self.anchor
+        theta = theta0 + self.heading - heading
+        error = distance - self.side * (self.lateral - lateral) - self.distance0
+        return steering_rate(config, theta, error, self.side)
+
+
 _MIN_SCALE = 0.05  # smallest command scale while braking, so a segment always finishes
 
 
@@ -316,6 +359,8 @@ def simulate(config: SimConfig, path: Sequence[Segment], seed: int = 0) -> SimRe
     buffers: list[list[float]] = [[], []]
     next_direct = config.direct_period
     last_meas: tuple[int, FloatArray, float] | None = None
+    follower = _Follower(side=1 if config.sonar.wall_side is WallSide.LEFT else -1)
+    restart_pending = False  # a turn since the last adaptation step: restart theta_m
     log, sonar_log, heading_log, trace = _Log(), _Log(), _Log(), _Log()
     max_steps = int(_max_duration(config, path) / period)
     n_read = config.sonar_filter.readings_per_measurement
@@ -356,8 +401,20 @@ def simulate(config: SimConfig, path: Sequence[Segment], seed: int = 0) -> SimRe
                 scale, max(_MIN_SCALE, math.sqrt(2.0 * remaining / (rate * config.ramp_time)))
             )
         speeds = seg.wheel_speeds(nominal.wheelbase)
+        shape = speeds  # the wheel-speed ratio that sets the path gains c1
+        if (
+            config.steering is not None
+            and seg.kind is SegmentKind.STRAIGHT
+            and steering_active(config.steering, t - seg_time)
+        ):
+            turn_rate = follower.rate(config.steering)
+            steer = turn_rate * 0.5 * nominal.wheelbase * np.array([-1.0, 1.0])
+            speeds = speeds + steer / max(scale, _MIN_SCALE)
+            shape = speeds
         commands = speeds * (scale * ff / rim)
-        gains = path_gains(speeds) * c2
+        gains = path_gains(shape) * c2
+        if turning_samples(config.segment_test, commands[None, :])[0]:
+            restart_pending = True
         desired = seg.pose_at(seg_start_pose, seg.progress_rate(nominal.wheelbase) * full_time)
         if config.coupling is None:
             conv_state, u = conventional_step(drive, conv_state, counts, commands)
@@ -384,12 +441,19 @@ def simulate(config: SimConfig, path: Sequence[Segment], seed: int = 0) -> SimRe
             period,
             _disturbance(config, plant, period, rng_slip, rng_rough),
         )
+        previous_counts = counts
         counts = encoder_counts(plant, drive.counts_per_rev, quantize)
+        follower.advance((counts - previous_counts).astype(np.float64), rim, nominal.wheelbase)
         t_next = (k + 1) * period
 
         theta: float | None = None
         if config.orientation_source is OrientationSource.SONAR:
             true_ranges = sonar_ranges(plant.pose, config.sonar)
+            if not np.all(true_ranges > 0):
+                raise SimulationError(
+                    f"the robot reached the wall at x = {plant.pose[0]:.2f} m "
+                    f"({t_next:.1f} s into the run, {config.sonar.wall_side} wall)"
+                )
             for sensor in (0, 1):
                 while next_fire[sensor] <= t_next + 1e-12:
                     reading = noisy_range(float(true_ranges[sensor]), config.sonar, rng_sonar)
@@ -397,13 +461,12 @@ def simulate(config: SimConfig, path: Sequence[Segment], seed: int = 0) -> SimRe
                     sonar_log.add(time=t_next, sensor=sensor, range=reading)
                     next_fire[sensor] += config.sonar.period
             if len(buffers[0]) >= n_read and len(buffers[1]) >= n_read:
-                measured = orientation_from_windows(
-                    buffers[0][:n_read],
-                    buffers[1][:n_read],
-                    config.sonar_filter,
-                    config.sonar.separation,
-                    config.sonar.wall_side,
+                front, _ = trimmed_mean(buffers[0][:n_read], config.sonar_filter)
+                rear, _ = trimmed_mean(buffers[1][:n_read], config.sonar_filter)
+                measured = wall_orientation(
+                    front, rear, config.sonar.separation, config.sonar.wall_side
                 )
+                follower.measured(float(measured), float(wall_distance(front, rear, measured)))
                 buffers = [buffers[0][n_read:], buffers[1][n_read:]]
                 theta = float(measured) - float(desired[2])
         elif (
@@ -445,6 +508,9 @@ def simulate(config: SimConfig, path: Sequence[Segment], seed: int = 0) -> SimRe
                             nominal.wheelbase,
                         )
                     )
+                if restart_pending:
+                    mrac = restart_reference(mrac, theta, u1)
+                    restart_pending = False
                 mrac, e = mrac_step(config.mrac, mrac, theta, u1)
                 c2 = np.array([1.0, float(gain_from_p(mrac.p))])
                 trace.add(

@@ -202,15 +202,16 @@ def orientation_series(
     rt, rr = np.asarray(rear_time, dtype=np.float64), np.asarray(rear_range, dtype=np.float64)
     k = min(ft.size // n, rt.size // n)
     front_windows, rear_windows = ft[: k * n].reshape(k, n), rt[: k * n].reshape(k, n)
-    theta = orientation_from_windows(
-        fr[: k * n].reshape(k, n), rr[: k * n].reshape(k, n), config, separation, wall_side
-    )
+    front_kept, _ = trimmed_mean(fr[: k * n].reshape(k, n), config)
+    rear_kept, _ = trimmed_mean(rr[: k * n].reshape(k, n), config)
+    theta = wall_orientation(front_kept, rear_kept, separation, wall_side)
     return OrientationSeries(
         time=np.maximum(front_windows[:, -1], rear_windows[:, -1]),
         theta=theta,
         front_mean=front_windows.mean(axis=1),
         rear_mean=rear_windows.mean(axis=1),
         start=np.minimum(front_windows[:, 0], rear_windows[:, 0]),
+        distance=wall_distance(front_kept, rear_kept, theta),
     )
 
 
@@ -223,6 +224,7 @@ class OrientationSeries(NamedTuple):
         front_mean: Mean time of the front window's readings (s).
         rear_mean: Mean time of the rear window's readings (s).
         start: First reading time of the window (s).
+        distance: Distance from the sonar line to the wall (m); NaN where discarded.
     """
 
     time: FloatArray
@@ -230,3 +232,4 @@ class OrientationSeries(NamedTuple):
     front_mean: FloatArray
     rear_mean: FloatArray
     start: FloatArray
+    distance: FloatArray
