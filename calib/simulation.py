@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from calib.errors import CalibError
 from calib.robot_config import robot_from_sim, sim_config
 from formats.atomic import atomic_write
 from formats.registry import write_log
@@ -14,6 +15,7 @@ from formats.robot import Robot, robot_yaml
 from formats.run import RunLog, RunMetadata, SonarChannel
 from replay.scenarios import Scenario, ScenarioRuns, run_scenario, wall_config
 from replay.simulator import SimResult
+from replay.steering import SteeringConfig
 
 __all__ = [
     "RunSummary",
@@ -65,12 +67,21 @@ def simulate_scenario(
     seed: int = 0,
     adapt: bool = True,
     robot: Robot | None = None,
+    steering: SteeringConfig | None = None,
 ) -> SimulationReport:
     """Run ``scenario`` (see :func:`replay.scenarios.run_scenario`) and summarise each run.
 
     ``robot`` replaces the default robot's nominal parameters (wall and square scenarios).
+    ``steering`` adds the outer wall-following loop (:mod:`replay.steering`) to a ``wall`` run.
+
+    Raises:
+        CalibError: ``steering`` for another scenario than ``wall``.
     """
     wall = sim_config(robot, ratio, adapt, wall_config(ratio)) if robot is not None else None
+    if steering is not None:
+        if Scenario(scenario) is not Scenario.WALL:
+            raise CalibError("steering corrections (--steer-every) apply to the wall scenario")
+        wall = replace(wall if wall is not None else wall_config(ratio), steering=steering)
     runs = run_scenario(
         scenario, ratio=ratio, distance=distance, seed=seed, adapt=adapt, wall=wall
     )

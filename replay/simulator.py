@@ -7,6 +7,12 @@ was straight with constant commands, one MRAC step updates the encoder compensat
 ``c2^R`` (``c2^L = 1``), applied from then on. The laws are the very functions the replay
 engine uses.
 
+With a wall follower (``SimConfig.steering``, :mod:`replay.steering`) the commands turn the
+robot back to parallel now and then; after any commanded turn the MRAC restarts its reference
+model at the next adaptation step (:func:`replay.mrac.restart_reference`), so only the drift
+along each straight stretch is adapted against. A run whose sonars reach the wall stops with
+a :class:`SimulationError` saying where.
+
 In the measured form ``u1`` for the coming interval is predicted by the encoder travel of the
 interval just finished (constant commands make them equal); in the model form it is computed
 from the commands and the last interval's duration.

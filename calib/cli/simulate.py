@@ -13,6 +13,7 @@ from calib.cli.common import Quiet, Verbose, reported_errors, save_figure, timed
 from calib.simulation import simulate_scenario, write_simulated_log
 from formats.robot import load_robot
 from replay.scenarios import Scenario
+from replay.steering import SteeringConfig
 
 __all__ = ["LogFormat", "simulate"]
 
@@ -60,14 +61,37 @@ def simulate(
     fmt: Annotated[
         LogFormat, typer.Option("--format", help="Format of the log written with -o.")
     ] = LogFormat.CSV,
+    steer_every: Annotated[
+        float | None,
+        typer.Option(
+            help="wall: every SECONDS a wall follower steers back to parallel (commands).",
+            min=0.5,
+        ),
+    ] = None,
+    steer_for: Annotated[
+        float, typer.Option(help="Length of each steering correction, s.", min=0.1)
+    ] = 2.0,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
     """Simulate a calibration scenario and print its final pose and gain."""
+    if steer_every is not None and scenario is not Scenario.WALL:
+        raise typer.BadParameter("only the wall scenario has steering", param_hint="--steer-every")
+    if steer_every is not None and not steer_for < steer_every:
+        raise typer.BadParameter("must be shorter than --steer-every", param_hint="--steer-for")
+    steering = (
+        SteeringConfig(every=steer_every, duration=steer_for) if steer_every is not None else None
+    )
     with reported_errors(), timed(verbose, f"simulation of {scenario.value}"):
         description = load_robot(robot) if robot is not None else None
         report = simulate_scenario(
-            scenario, ratio=ratio, distance=distance, seed=seed, adapt=adapt, robot=description
+            scenario,
+            ratio=ratio,
+            distance=distance,
+            seed=seed,
+            adapt=adapt,
+            robot=description,
+            steering=steering,
         )
         if plot is not None:
             from calib.plots import scenario_figure  # noqa: PLC0415 - lazy matplotlib
