@@ -71,7 +71,8 @@ def test_restart_reference_anchors_at_the_heading_plus_one_step_of_expected_drif
     state = MracState(theta_m=np.array(0.3), p_integral=np.array(-0.004), p=np.array(-0.01))
     restarted = restart_reference(state, 0.05, 1.2)
     assert float(restarted.theta_m) == pytest.approx(0.05 - 0.004 * 1.2, abs=1e-15)
-    assert float(restarted.p) == -0.01 and float(restarted.p_integral) == -0.004
+    assert float(restarted.p) == -0.01
+    assert float(restarted.p_integral) == -0.004
     new, e = mrac_step(
         MracConfig(law=AdaptationLaw.PI, gamma=0.5, gamma_p=0.3), restarted, 0.05, 1.2
     )
