@@ -36,11 +36,23 @@ class EstimateLimits:
         min_steps: Fewest adaptation steps (straight intervals between valid orientations).
         max_contraction: Largest share of an initial gain error the law may still carry at
             the end of the run; above it the gain is "still drifting".
+        min_valid_share: Smallest share of the sonar orientations that must pass the filter.
+        max_interval: Widest 95 % interval of ``c_right`` that counts as converged, as the
+            larger of an absolute floor and a share of the correction ``|c_right - 1|``,
+            ``(floor, share)``: a robot already at ratio 1 can converge, and a large
+            correction need not be known to better than a fraction of itself.
     """
 
     min_distance: float = 2.0
     min_steps: int = 8
     max_contraction: float = 0.5
+    min_valid_share: float = 0.5
+    max_interval: tuple[float, float] = (4e-3, 0.5)
+
+    def interval_bound(self, c_right: float) -> float:
+        """Widest acceptable 95 % interval of ``c_right`` (dimensionless)."""
+        floor, share = self.max_interval
+        return max(floor, share * abs(c_right - 1.0))
 
 
 @dataclass(frozen=True)
@@ -54,6 +66,9 @@ class Estimate:
         method: ``mrac-replay-<law>``.
         converged: Verdict.
         reason: Why not converged (empty when converged).
+        failed_test: Which verdict test failed (``distance``, ``valid_orientations``,
+            ``valid_share``, ``straight_segment``, ``adaptation_steps``, ``noise``,
+            ``contraction``, ``interval_width``), or None when converged.
         mrac: The law replayed.
         n_measurements: Valid orientation measurements.
         n_discarded: Orientation measurements the filter discarded.
@@ -87,6 +102,7 @@ class Estimate:
     replay_time: FloatArray
     extraction: Extraction
     warnings: tuple[str, ...] = ()
+    failed_test: str | None = None
 
     @property
     def ratio(self) -> float:
@@ -175,6 +191,90 @@ def orientation_noise(extraction: Extraction) -> OrientationNoise:
     return OrientationNoise(math.sqrt(ssr / dof), dof, lag1, int(index.size))
 
 
+def _verdict(
+    extraction: Extraction,
+    lim: EstimateLimits,
+    c_right: float,
+    ci: tuple[float, float],
+    noise: float,
+    contraction: float,
+) -> tuple[str | None, str]:
+    """The first verdict test that fails, ``(name, reason)``, or ``(None, "")``."""
+    inputs = extraction.inputs
+    valid, formed, n_steps = int(inputs.theta.size), extraction.n_orientations, inputs.n_steps
+    width = ci[1] - ci[0]
+    bound = lim.interval_bound(c_right) if math.isfinite(c_right) else math.nan
+    tests: tuple[tuple[str, bool, str], ...] = (
+        (
+            "distance",
+            extraction.distance < lim.min_distance,
+            (
+                f"too short: {extraction.distance:.2f} m driven, at least {lim.min_distance:g} m "
+                "of straight wall run needed"
+            ),
+        ),
+        (
+            "valid_orientations",
+            valid <= lim.min_steps,
+            (
+                f"too few valid orientations: {valid} of {formed} sonar orientations passed the "
+                f"filter, more than {lim.min_steps} needed"
+            ),
+        ),
+        (
+            "valid_share",
+            valid < lim.min_valid_share * formed,
+            (
+                f"too few valid orientations: only {valid} of {formed} sonar orientations "
+                f"({valid / max(formed, 1):.0%}) passed the filter, at least "
+                f"{lim.min_valid_share:.0%} needed (is the wall in range, the robot parallel to it?)"
+            ),
+        ),
+        (
+            "straight_segment",
+            n_steps == 0,
+            "no straight segment: no interval between orientations was straight and steady",
+        ),
+        (
+            "adaptation_steps",
+            n_steps < lim.min_steps or not math.isfinite(ci[0]),
+            (
+                f"too few valid orientations on straight segments: {n_steps} adaptation steps, "
+                f"at least {lim.min_steps} needed"
+            ),
+        ),
+        (
+            "noise",
+            not noise > 0,
+            (
+                "the orientations show no noise at all (constant readings): no interval can be "
+                "trusted"
+            ),
+        ),
+        (
+            "contraction",
+            contraction > lim.max_contraction,
+            (
+                f"gain still drifting: the law would still carry {contraction:.0%} of an initial "
+                "gain error at the end of the run; drive a longer wall or raise gamma"
+            ),
+        ),
+        (
+            "interval_width",
+            not width <= bound,
+            (
+                f"interval too wide: the 95 % interval of c_right is {width:.2g} wide, at most "
+                f"{bound:.2g} accepted (the larger of {lim.max_interval[0]:g} and "
+                f"{lim.max_interval[1]:g} x |c_right - 1|); drive a longer wall"
+            ),
+        ),
+    )
+    for name, failed, reason in tests:
+        if failed:
+            return name, reason
+    return None, ""
+
+
 def estimate_gains(
     run: RunLog,
     robot: Robot,
@@ -229,37 +329,15 @@ def estimate_gains(
                 "such as wheel slips, or a drift that changes; the 95 % interval assumes white "
                 "noise and may be too narrow"
             )
-    valid = int(inputs.theta.size)
-    reason = ""
-    if extraction.distance < lim.min_distance:
-        reason = (
-            f"too short: {extraction.distance:.2f} m driven, at least {lim.min_distance:g} m "
-            "of straight wall run needed"
-        )
-    elif valid <= lim.min_steps:
-        reason = (
-            f"too few valid orientations: {valid} of {extraction.n_orientations} sonar "
-            f"orientations passed the filter, more than {lim.min_steps} needed"
-        )
-    elif n_steps == 0:
-        reason = "no straight segment: no interval between orientations was straight and steady"
-    elif n_steps < lim.min_steps or not math.isfinite(ci[0]):
-        reason = (
-            f"too few valid orientations on straight segments: {n_steps} adaptation steps, "
-            f"at least {lim.min_steps} needed"
-        )
-    elif contraction > lim.max_contraction:
-        reason = (
-            f"gain still drifting: the law would still carry {contraction:.0%} of an initial "
-            "gain error at the end of the run; drive a longer wall or raise gamma"
-        )
+    failed, reason = _verdict(extraction, lim, c_right, ci, noise, contraction)
     return Estimate(
         c_left=1.0,
         c_right=c_right,
         ci95=ci,
         method=f"mrac-replay-{config.law.value}",
-        converged=not reason,
+        converged=failed is None,
         reason=reason,
+        failed_test=failed,
         mrac=config,
         n_measurements=int(inputs.theta.size),
         n_discarded=extraction.n_discarded,

@@ -17,7 +17,14 @@ from replay.mrac import U1Form, p_from_gains, u1_measured, u1_model
 from replay.segments import SegmentTest, is_adaptation_interval, turning_samples
 from replay.sonar import orientation_series
 
-__all__ = ["COMMAND_TEST", "RATE_TEST", "TURN_COUNTS", "Extraction", "adaptation_inputs"]
+__all__ = [
+    "COMMAND_TEST",
+    "RATE_TEST",
+    "TURN_COUNTS",
+    "Extraction",
+    "adaptation_inputs",
+    "recorded_p",
+]
 
 COMMAND_TEST = SegmentTest()
 """Straight, constant-command test on recorded commands (the simulator's own)."""
@@ -55,7 +62,8 @@ class Extraction:
     used_commands: bool
 
 
-def _recorded_p(run: RunLog, robot: Robot) -> FloatArray:
+def recorded_p(run: RunLog, robot: Robot) -> FloatArray:
+    """``p`` of the gains in force at each sample (the log's, else the robot file's)."""
     if run.gains is not None:
         return p_from_gains(run.gains[:, 0], run.gains[:, 1])
     g = robot.recorded_gains
@@ -96,7 +104,7 @@ def _turned_since_previous(
     else:
         ticks = run.ticks.astype(np.float64)
         step = np.diff(ticks, axis=0)
-        p_rec = _recorded_p(run, robot)[:-1]
+        p_rec = recorded_p(run, robot)[:-1]
         excess = np.concatenate([[0.0], np.cumsum(step[:, 1] - step[:, 0] - p_rec * step.sum(1))])
         at_time = np.interp(times, t, excess)
         bounds = np.concatenate([[excess[0]], at_time])
@@ -153,7 +161,7 @@ def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 
     counts = np.column_stack([np.interp(when, t, ticks[:, i]) for i in (0, 1)])
     counts_prev = np.column_stack([np.interp(previous, t, ticks[:, i]) for i in (0, 1)])
     du1 = u1_measured(np.diff(ticks, axis=0), n_per_rev, d, b)
-    cumulative = np.concatenate([[0.0], np.cumsum(_recorded_p(run, robot)[:-1] * du1)])
+    cumulative = np.concatenate([[0.0], np.cumsum(recorded_p(run, robot)[:-1] * du1)])
     recorded = np.diff(np.interp(when, t, cumulative), prepend=np.nan)
     recorded_tail = np.interp(when, t, cumulative) - np.interp(mean_time, t, cumulative)
     u1_cumulative = np.concatenate([[0.0], np.cumsum(du1)])

@@ -77,6 +77,7 @@ class EstimateOutcome:
             "method": e.method,
             "converged": e.converged,
             "reason": e.reason,
+            "failed_test": e.failed_test,
             "warnings": list(e.warnings),
             "ci95": [num(e.ci95[0]), num(e.ci95[1])],
             "n_measurements": e.n_measurements,

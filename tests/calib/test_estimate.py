@@ -125,7 +125,7 @@ def test_recorded_gains_from_the_robot_file_are_used():
 
 
 def test_model_form_needs_commands():
-    result = simulate_wall(1.004, seed=1, distance=3.0)
+    result = simulate_wall(1.004, seed=1, distance=8.0)
     log = run_log_from_sim(result)
     bare = RunLog(log.time_ns, log.ticks, log.sonar_front, log.sonar_rear)
     robot = robot_from_sim(result.config)
