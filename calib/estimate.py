@@ -227,7 +227,8 @@ def _verdict(
             (
                 f"too few valid orientations: only {valid} of {formed} sonar orientations "
                 f"({valid / max(formed, 1):.0%}) passed the filter, at least "
-                f"{lim.min_valid_share:.0%} needed (is the wall in range, the robot parallel to it?)"
+                f"{lim.min_valid_share:.0%} needed (is the wall in range, the robot parallel "
+                "to it?)"
             ),
         ),
         (
