@@ -6,13 +6,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from formats.atomic import atomic_write
-from formats.errors import ExportError
-from formats.export import export_text, update_controller_file
-from formats.gains import read_gains, write_gains
+from formats.errors import ExportError, OutputError
+from formats.export import apply_update, export_text, plan_update, unified_diff
+from formats.gains import read_gains
 
 __all__ = ["ExportJob", "ExportOutcome", "run_export"]
 
 DEFAULT_CONTROLLER = "diff_drive_controller"
+ROS_FORMATS = frozenset({"ros2-control", "ros1"})
 
 
 @dataclass(frozen=True)
@@ -25,9 +26,11 @@ class ExportJob:
         into: Existing controller YAML to update in place (ROS formats only).
         controller: Controller name (default: found by ``wheel_radius`` when updating,
             ``diff_drive_controller`` when writing a new file).
-        keep_left: Left multiplier 1, the whole ratio on the right.
+        keep_left: Keep the left multiplier, the whole ratio on the right.
         output: File to write; None prints the text.
-        force: Export ROS 1 multipliers outside 0.5..1.5.
+        force: Export despite a refusal that can be forced (not converged, multipliers
+            out of range, controller file changed since the recording), with a warning.
+        dry_run: Compute the diff of what ``into`` or ``output`` would become; write nothing.
     """
 
     gains: Path
@@ -37,6 +40,7 @@ class ExportJob:
     keep_left: bool = False
     output: Path | None = None
     force: bool = False
+    dry_run: bool = False
 
 
 @dataclass(frozen=True)
@@ -45,13 +49,27 @@ class ExportOutcome:
 
     Attributes:
         text: The exported text (None when a file was updated in place).
-        written: File written or updated.
-        backup: ``.bak`` copy of an updated file.
+        written: File written or updated (None: nothing written).
+        backup: Backup of an updated file.
+        diff: With ``dry_run``, the unified diff of what would change (empty: nothing).
+        unchanged: ``into`` already held the values; nothing was written.
     """
 
     text: str | None
     written: Path | None
     backup: Path | None
+    diff: str | None = None
+    unchanged: bool = False
+
+
+def _existing_text(path: Path) -> str | None:
+    """The text of a file ``-o`` would replace, None when there is none."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError) as err:
+        raise OutputError(f"{path}: cannot read the file to compare with ({err})") from err
 
 
 def run_export(job: ExportJob) -> ExportOutcome:
@@ -60,30 +78,40 @@ def run_export(job: ExportJob) -> ExportOutcome:
     Raises:
         GainFileError: Invalid gain file.
         ExportError: Refused export (the target is left as it was).
-        OutputError: The output cannot be written.
+        OutputError: The output cannot be written (nothing is left behind).
     """
     gains = read_gains(job.gains)
+    name = str(job.gains)
     if job.into is not None:
-        if job.fmt not in {"ros2-control", "ros1"}:
+        if job.fmt not in ROS_FORMATS:
             raise ExportError(f"--into updates ROS controller files; not with --format {job.fmt}")
-        backup = update_controller_file(
+        if job.output is not None:
+            raise ExportError("--into updates a file in place; not with -o")
+        plan = plan_update(
             job.into,
             gains,
             ros2=job.fmt == "ros2-control",
             controller=job.controller,
             keep_left=job.keep_left,
             force=job.force,
+            name=name,
         )
-        return ExportOutcome(None, job.into, backup)
-    if job.fmt == "native":
-        if job.output is not None:
-            write_gains(job.output, gains)
-            return ExportOutcome(None, job.output, None)
-        return ExportOutcome(job.gains.read_text(encoding="utf-8"), None, None)
+        if job.dry_run:
+            return ExportOutcome(
+                None, None, None, unified_diff(plan.original, plan.updated, job.into)
+            )
+        backup = apply_update(plan)
+        return ExportOutcome(None, job.into if backup else None, backup, unchanged=backup is None)
     text = export_text(
-        gains, job.fmt, job.controller or DEFAULT_CONTROLLER, job.keep_left, job.force
+        gains, job.fmt, job.controller or DEFAULT_CONTROLLER, job.keep_left, job.force, name=name
     )
-    if job.output is not None:
-        atomic_write(job.output, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-        return ExportOutcome(text, job.output, None)
-    return ExportOutcome(text, None, None)
+    if job.output is None:
+        if job.dry_run:
+            raise ExportError("--dry-run shows what --into or -o would change; give one of them")
+        return ExportOutcome(text, None, None)
+    if job.dry_run:
+        before = _existing_text(job.output)
+        diff = unified_diff(before or "", text, job.output, new_file=before is None)
+        return ExportOutcome(text, None, None, diff)
+    atomic_write(job.output, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    return ExportOutcome(text, job.output, None)

@@ -14,6 +14,7 @@ from calib.robot_config import resolve_robot
 from formats.gains import GainFile, write_gains
 from formats.registry import read_log
 from formats.robot import Robot
+from formats.run import RunLog
 
 __all__ = ["EstimateJob", "EstimateOutcome", "run_estimate"]
 
@@ -98,8 +99,35 @@ class EstimateOutcome:
         }
 
 
-def gain_file(outcome_estimate: Estimate, robot: Robot, source: str, sha256: str) -> GainFile:
-    """The gain file for an estimate."""
+def gains_in_force(run: RunLog, robot: Robot) -> tuple[float, float]:
+    """``(c_left, c_right)`` in force when the recording began.
+
+    The log's first gains message when it has gains, else the robot file's
+    ``recorded_gains`` (what the estimate starts its replay from).
+    """
+    if run.gains is not None and len(run.gains):
+        return float(run.gains[0, 0]), float(run.gains[0, 1])
+    return robot.recorded_gains.c_left, robot.recorded_gains.c_right
+
+
+def gain_file(
+    outcome_estimate: Estimate,
+    robot: Robot,
+    source: str,
+    sha256: str,
+    *,
+    recorded_gains: tuple[float, float] | None = None,
+) -> GainFile:
+    """The gain file for an estimate.
+
+    Args:
+        outcome_estimate: The estimate (absolute: it includes the gains in force).
+        robot: Robot description used.
+        source: Log file name.
+        sha256: SHA-256 of the log file.
+        recorded_gains: ``(c_left, c_right)`` in force when the log was recorded (see
+            :func:`gains_in_force`); None leaves the key out of the gain file.
+    """
     from calib import __version__  # noqa: PLC0415 - avoid an import cycle
 
     e = outcome_estimate
@@ -119,6 +147,7 @@ def gain_file(outcome_estimate: Estimate, robot: Robot, source: str, sha256: str
         },
         created=GainFile.now(),
         tool_version=__version__,
+        recorded_gains=recorded_gains,
     )
 
 
@@ -142,7 +171,10 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
     written = None
     usable = math.isfinite(est.c_right) and math.isfinite(est.ci95[0])
     if job.output is not None and usable and (est.converged or job.force):
-        write_gains(job.output, gain_file(est, robot, source, sha))
+        write_gains(
+            job.output,
+            gain_file(est, robot, source, sha, recorded_gains=gains_in_force(run, robot)),
+        )
         written = job.output
     elif job.output is not None and job.force and not usable:
         est = replace(

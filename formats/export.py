@@ -1,82 +1,97 @@
 """Export a gain file to what a robot loads: ROS 2 / ROS 1 ``diff_drive_controller`` or JSON.
 
-``diff_drive_controller`` multiplies its nominal wheel radii and separation by
-``left_wheel_radius_multiplier``, ``right_wheel_radius_multiplier`` and
-``wheel_separation_multiplier``. With ``r = c_right / c_left`` (the implied
-``d_right / d_left``) the default split keeps the mean radius: ``left = 2 / (1 + r)``,
-``right = 2 r / (1 + r)``; ``keep_left`` gives ``left = 1``, ``right = r``. The separation
-multiplier is 1 (the gain file carries no wheelbase estimate).
+``diff_drive_controller`` multiplies its nominal wheel radius by
+``left_wheel_radius_multiplier`` and ``right_wheel_radius_multiplier`` (and its wheel
+separation by ``wheel_separation_multiplier``). For straight motion the commanded wheel rates
+must satisfy ``omega_left / omega_right = d_right / d_left``; the controller commands
+``omega_i = v / (wheel_radius * m_i)``, so it drives straight when
+``m_right / m_left = d_right / d_left = c_right / c_left = r``.
 
-Updating an existing controller file changes only the three values: ruamel's round-trip
-loader locates them, and the new numbers are spliced into the original text, so comments,
-key order, spacing and every other byte stay as they were. A ``.bak`` copy is written first;
-the update itself is atomic.
+The estimate is absolute: the replay already accounts for the gains in force while the log
+was recorded. The new multipliers therefore get the ratio ``r`` itself, never
+``r`` times the ratio in force (that would count the recorded gains twice). What the
+estimate does not determine, the overall scale, is taken from the multipliers the target
+already holds (``1, 1`` for a new file):
+
+- default (mean-preserving): ``left = (m_left + m_right) / (1 + r)``, ``right = left * r``,
+  so the mean ``(left + right) / 2`` stays that of the target;
+- ``keep_left``: ``left = m_left``, ``right = m_left * r``.
+
+``wheel_separation_multiplier`` is not estimated: an update leaves it as it is (a new file
+gets 1.0).
+
+Refusals (:class:`ExportError`), unless forced: a gain file that did not converge; a new
+multiplier outside :data:`SANE_RANGE`; ROS 1 values outside :data:`ROS1_RANGE`; a target
+whose multiplier ratio differs from the gains recorded in force (:data:`RATIO_TOLERANCE`),
+that is a controller file changed since the recording. Always refused: multipliers that
+are not finite or below :data:`SMALLEST` (1e-6: they would print as, or round to, 0).
+
+Updating an existing controller file changes only the two radius multipliers: ruamel's
+round-trip loader locates them, and the new numbers are spliced into the original text, so
+comments, key order, spacing and every other byte stay as they were. A backup of the
+original is written first (``FILE.bak``; when that exists, ``FILE.<UTC time>.bak``: the first
+backup is never overwritten); the update itself is atomic.
 """
 
 from __future__ import annotations
 
 import json
-import shutil
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
-from formats.atomic import atomic_write
+from formats.controller_file import (
+    ControllerUpdate,
+    apply_update,
+    backup_path,
+    plan_update,
+    unified_diff,
+    update_controller_file,
+)
 from formats.errors import ExportError
-from formats.gains import GainFile
+from formats.gains import GainFile, gains_text
+from formats.multipliers import (
+    MULTIPLIER_KEYS,
+    RATIO_TOLERANCE,
+    ROS1_RANGE,
+    SANE_RANGE,
+    SMALLEST,
+    ExportWarning,
+    Multipliers,
+    check_gains,
+    check_multipliers,
+    multipliers,
+    yaml_number,
+)
 
 __all__ = [
     "MULTIPLIER_KEYS",
+    "RATIO_TOLERANCE",
     "ROS1_RANGE",
+    "SANE_RANGE",
+    "SMALLEST",
+    "ControllerUpdate",
     "ExportError",
+    "ExportWarning",
     "Multipliers",
+    "apply_update",
+    "backup_path",
+    "check_gains",
+    "check_multipliers",
     "export_text",
     "multipliers",
+    "plan_update",
+    "unified_diff",
     "update_controller_file",
+    "yaml_number",
 ]
-
-MULTIPLIER_KEYS = (
-    "left_wheel_radius_multiplier",
-    "right_wheel_radius_multiplier",
-    "wheel_separation_multiplier",
-)
-ROS1_RANGE = (0.5, 1.5)
-"""ROS 1 ``diff_drive_controller``'s dynamic-reconfigure range for the multipliers."""
-
-
-@dataclass(frozen=True)
-class Multipliers:
-    """``diff_drive_controller`` multipliers (dimensionless)."""
-
-    left: float
-    right: float
-    separation: float = 1.0
-
-    def as_dict(self) -> dict[str, float]:
-        """The three parameters by their ROS names."""
-        return dict(zip(MULTIPLIER_KEYS, (self.left, self.right, self.separation), strict=True))
-
-
-def multipliers(gains: GainFile, keep_left: bool = False) -> Multipliers:
-    """Radius multipliers for a gain file (see the module docstring)."""
-    r = gains.ratio
-    if keep_left:
-        return Multipliers(1.0, r)
-    return Multipliers(2.0 / (1.0 + r), 2.0 * r / (1.0 + r))
-
-
-def _check_ros1(m: Multipliers, force: bool) -> None:
-    low, high = ROS1_RANGE
-    outside = [k for k, v in m.as_dict().items() if not low <= v <= high]
-    if outside and not force:
-        raise ExportError(
-            f"{', '.join(outside)} outside ROS 1 diff_drive_controller's range {low}..{high}; "
-            "use --force to export anyway"
-        )
 
 
 def export_text(
-    gains: GainFile, fmt: str, controller: str, keep_left: bool = False, force: bool = False
+    gains: GainFile,
+    fmt: str,
+    controller: str,
+    keep_left: bool = False,
+    force: bool = False,
+    *,
+    name: str = "gain file",
 ) -> str:
     """The exported file's text.
 
@@ -85,12 +100,19 @@ def export_text(
         fmt: ``native`` (our gain YAML), ``ros2-control``, ``ros1`` or ``json``.
         controller: Controller (node) name for the ROS formats.
         keep_left: Keep the left radius and put the whole ratio on the right.
-        force: Export ROS 1 values outside its range.
+        force: Export a non-converged gain, or multipliers out of range, with a warning.
+        name: The gain file, as named in messages.
 
     Raises:
-        ExportError: Unknown format, or ROS 1 values out of range without ``force``.
+        ExportError: Unknown format, or a refused export (see the module docstring).
     """
+    if fmt not in {"native", "ros2-control", "ros1", "json"}:
+        raise ExportError(f"unknown export format {fmt!r} (native, ros2-control, ros1, json)")
+    check_gains(gains, name, force)
     m = multipliers(gains, keep_left)
+    check_multipliers(m, name, force, ros1=fmt == "ros1")
+    if fmt == "native":
+        return gains_text(gains)
     if fmt == "json":
         doc = {
             "encoder_compensation": {"c_left": gains.c_left, "c_right": gains.c_right},
@@ -102,120 +124,11 @@ def export_text(
             "source": {"file": gains.source_file, "sha256": gains.source_sha256},
         }
         return json.dumps(doc, indent=2) + "\n"
-    params = "\n".join(f"    {k}: {v!r}" for k, v in m.as_dict().items())
+    params = "\n".join(f"    {k}: {yaml_number(v)}" for k, v in m.as_dict().items())
     header = (
         f"# diffdrive-calib: c_right/c_left = {gains.ratio!r} from {gains.source_file} "
         f"({gains.method}, converged: {str(gains.converged).lower()})\n"
     )
     if fmt == "ros2-control":
         return f"{header}{controller}:\n  ros__parameters:\n{params}\n"
-    if fmt == "ros1":
-        _check_ros1(m, force)
-        return header + f"{controller}:\n" + params.replace("    ", "  ") + "\n"
-    raise ExportError(f"unknown export format {fmt!r} (native, ros2-control, ros1, json)")
-
-
-def _find_controller(doc: Any, controller: str | None, ros2: bool, path: Path) -> Any:
-    """The mapping that holds the controller's parameters."""
-
-    def params(node: Any) -> Any:
-        if not isinstance(node, dict):
-            return None
-        inner = node.get("ros__parameters") if ros2 else node
-        return inner if isinstance(inner, dict) else None
-
-    if not isinstance(doc, dict):
-        raise ExportError(f"{path}: not a controller parameter file (expected a mapping)")
-    if controller is not None:
-        found = params(doc.get(controller))
-        if found is None:
-            raise ExportError(
-                f"{path}: no controller {controller!r}" + (" with ros__parameters" if ros2 else "")
-            )
-        return found
-    candidates = [
-        name for name, node in doc.items() if (p := params(node)) and "wheel_radius" in p
-    ]
-    if len(candidates) != 1:
-        raise ExportError(
-            f"{path}: {len(candidates)} controllers with wheel_radius "
-            f"({', '.join(map(str, candidates)) or 'none'}); name one with --controller"
-        )
-    return params(doc[candidates[0]])
-
-
-def _splice(text: str, params: Any, values: dict[str, float]) -> str:
-    """Replace the scalar tokens of ``values``' keys in ``text``; add missing keys."""
-    lines = text.splitlines(keepends=True)
-    missing = []
-    for key, value in values.items():
-        if key not in params:
-            missing.append((key, value))
-            continue
-        line, column = params.lc.value(key)
-        row = lines[line]
-        end = column
-        while end < len(row) and row[end] not in " \t#\r\n,}":
-            end += 1
-        lines[line] = row[:column] + repr(value) + row[end:]
-    if missing:  # insert after the wheel_radius line (a scalar), at its indentation
-        anchor_key = "wheel_radius" if "wheel_radius" in params else next(iter(params))
-        anchor, column = params.lc.key(anchor_key)
-        newline = "\r\n" if lines[anchor].endswith("\r\n") else "\n"
-        if not lines[anchor].endswith(("\n", "\r")):
-            lines[anchor] += newline
-        extra = "".join(f"{' ' * column}{k}: {v!r}{newline}" for k, v in missing)
-        lines.insert(anchor + 1, extra)
-    return "".join(lines)
-
-
-def update_controller_file(
-    path: Path,
-    gains: GainFile,
-    *,
-    ros2: bool = True,
-    controller: str | None = None,
-    keep_left: bool = False,
-    force: bool = False,
-) -> Path:
-    """Set the three multipliers in an existing controller YAML, byte-for-byte otherwise.
-
-    Returns:
-        The ``.bak`` copy of the original.
-
-    Raises:
-        ExportError: Unreadable or unparsable file, controller not found or ambiguous, or
-            ROS 1 values out of range without ``force``; the file is left untouched.
-    """
-    from ruamel.yaml import YAML  # noqa: PLC0415
-    from ruamel.yaml.error import YAMLError  # noqa: PLC0415
-
-    m = multipliers(gains, keep_left)
-    if not ros2:
-        _check_ros1(m, force)
-    try:
-        raw = path.read_bytes()
-        text = raw.decode("utf-8")
-        doc = YAML(typ="rt").load(text)
-    except (OSError, UnicodeDecodeError, YAMLError) as err:
-        raise ExportError(f"{path}: cannot read controller file ({err})") from err
-    params = _find_controller(doc, controller, ros2, path)
-    if params.fa.flow_style():
-        raise ExportError(
-            f"{path}: the controller's parameters are a flow mapping ({{...}}); write them one "
-            "key per line to update them in place"
-        )
-    try:
-        updated = _splice(text, params, m.as_dict())
-        check = _find_controller(YAML(typ="rt").load(updated), controller, ros2, path)
-        if any(float(check[k]) != v for k, v in m.as_dict().items()):
-            raise ExportError(f"{path}: the updated values did not parse back; file unchanged")
-    except (YAMLError, KeyError, ValueError, TypeError, IndexError) as err:
-        raise ExportError(f"{path}: cannot update this layout in place ({err})") from err
-    backup = path.with_name(path.name + ".bak")
-    try:
-        shutil.copy2(path, backup)
-    except OSError as err:
-        raise ExportError(f"{backup}: cannot write the backup ({err})") from err
-    atomic_write(path, lambda tmp: tmp.write_bytes(updated.encode("utf-8")))
-    return backup
+    return header + f"{controller}:\n" + params.replace("    ", "  ") + "\n"

@@ -10,6 +10,7 @@ Layout::
     ci95: [1.00392, 1.00410]  # 95 % interval of c_right (c_left = 1)
     source: {file: wall.csv, sha256: ...}
     robot: {wheelbase: 0.52, wheel_diameter: 0.152, encoder_counts_per_rev: 2000}
+    recorded_gains: {c_left: 1.0, c_right: 1.0}  # optional: in force when the log began
     created: '2026-12-13T00:00:00Z'
     tool_version: 0.1.0
 """
@@ -27,7 +28,7 @@ from typing import Any
 from formats.atomic import atomic_write
 from formats.errors import GainFileError
 
-__all__ = ["GainFile", "read_gains", "write_gains"]
+__all__ = ["GainFile", "gains_text", "read_gains", "write_gains"]
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,11 @@ class GainFile:
             ``encoder_counts_per_rev``.
         created: Creation time, ISO 8601 UTC (``YYYY-MM-DDTHH:MM:SSZ``).
         tool_version: Version of diffdrive-calib that wrote it.
+        recorded_gains: ``(c_left, c_right)`` in force at the start of the recording (the
+            log's first gains message, else the robot file's ``recorded_gains``); None for
+            gain files written before this key existed. The estimate is absolute: it already
+            includes these gains, ``calib export --into`` uses them only to check that the
+            controller file is still the one the robot ran with.
     """
 
     c_left: float
@@ -60,6 +66,7 @@ class GainFile:
     robot: dict[str, float | int]
     created: str
     tool_version: str
+    recorded_gains: tuple[float, float] | None = None
 
     @property
     def ratio(self) -> float:
@@ -72,7 +79,8 @@ class GainFile:
         return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
-def _to_yaml(gains: GainFile) -> str:
+def gains_text(gains: GainFile) -> str:
+    """The gain file's YAML text (what :func:`write_gains` writes)."""
     from ruamel.yaml import YAML  # noqa: PLC0415
 
     doc: dict[str, Any] = {
@@ -84,6 +92,11 @@ def _to_yaml(gains: GainFile) -> str:
         "ci95": [gains.ci95[0], gains.ci95[1]],
         "source": {"file": gains.source_file, "sha256": gains.source_sha256},
         "robot": dict(gains.robot),
+    }
+    if gains.recorded_gains is not None:
+        c_left, c_right = gains.recorded_gains
+        doc["recorded_gains"] = {"c_left": c_left, "c_right": c_right}
+    doc |= {
         "created": gains.created,
         "tool_version": gains.tool_version,
     }
@@ -96,7 +109,7 @@ def _to_yaml(gains: GainFile) -> str:
 
 def write_gains(path: Path, gains: GainFile) -> None:
     """Write a gain file atomically (an existing file is replaced only by a complete one)."""
-    text = _to_yaml(gains)
+    text = gains_text(gains)
     atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
@@ -151,6 +164,12 @@ def read_gains(path: Path) -> GainFile:
     sha = _get(source, "sha256", str, path)
     if sha and not re.fullmatch(r"[0-9a-f]{64}", sha):
         raise GainFileError(f"{path}: source.sha256 must be 64 hex digits")
+    recorded = None
+    if doc.get("recorded_gains") is not None:
+        in_force = _get(doc, "recorded_gains", dict, path)
+        recorded = (_get(in_force, "c_left", float, path), _get(in_force, "c_right", float, path))
+        if not (recorded[0] > 0 and recorded[1] > 0):
+            raise GainFileError(f"{path}: recorded_gains must be positive")
     created = _get(doc, "created", str, path)
     try:
         datetime.fromisoformat(created)
@@ -168,4 +187,5 @@ def read_gains(path: Path) -> GainFile:
         robot={str(k): v for k, v in robot.items() if isinstance(v, int | float)},
         created=created,
         tool_version=_get(doc, "tool_version", str, path),
+        recorded_gains=recorded,
     )

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from calib.cli.common import Quiet, Verbose, reported_errors, timed
+from calib.cli.common import Quiet, Verbose, reported_errors, reported_warnings, timed
 from calib.exporting import ExportJob, run_export
 
 __all__ = ["ExportFormat", "export"]
@@ -30,7 +30,10 @@ def export(
     ),
     into: Annotated[
         Path | None,
-        typer.Option(help="Update this controller YAML in place (keeps all else, writes .bak)."),
+        typer.Option(
+            help="Update this controller YAML in place: only the two radius multipliers "
+            "change; the original is kept as FILE.bak (later: FILE.<UTC time>.bak)."
+        ),
     ] = None,
     controller: Annotated[
         str | None, typer.Option(help="Controller name (default: the one with wheel_radius).")
@@ -42,13 +45,23 @@ def export(
         Path | None, typer.Option("--output", "-o", help="Write here instead of stdout.")
     ] = None,
     force: Annotated[
-        bool, typer.Option(help="Export ROS 1 multipliers outside its 0.5..1.5 range.")
+        bool,
+        typer.Option(
+            help="Export anyway (with a warning) a gain that did not converge, multipliers "
+            "outside 0.8..1.25 (ROS 1: 0.5..1.5), or into a file changed since the recording."
+        ),
+    ] = False,
+    dry_run: Annotated[
+        bool,
+        typer.Option(
+            help="Print a unified diff of what --into or -o would change; write nothing."
+        ),
     ] = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
     """Export the gains as diff_drive_controller parameters, JSON or our own YAML."""
-    with reported_errors(), timed(verbose, "export of " + str(gains)):
+    with reported_errors(), reported_warnings(), timed(verbose, "export of " + str(gains)):
         done = run_export(
             ExportJob(
                 gains=gains,
@@ -58,9 +71,18 @@ def export(
                 keep_left=keep_left,
                 output=output,
                 force=force,
+                dry_run=dry_run,
             )
         )
-    if done.backup is not None and not quiet:
+    target = into or output
+    if done.diff is not None:
+        if done.diff:
+            typer.echo(done.diff, nl=False)
+        elif not quiet:
+            typer.echo(f"{target}: no change")
+    elif done.unchanged and not quiet:
+        typer.echo(f"{target} already holds these multipliers; not changed")
+    elif done.backup is not None and not quiet:
         typer.echo(f"updated {done.written} (original kept as {done.backup})")
     elif done.written is not None and not quiet:
         typer.echo(f"written to {done.written}")

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
+from ruamel.yaml import YAML
 
 from formats.errors import GainFileError
 from formats.gains import GainFile, read_gains, write_gains
@@ -76,5 +79,38 @@ def test_gain_file_consistency_checks(tmp_path, old, new, expected):
     text = path.read_text()
     assert old in text
     path.write_text(text.replace(old, new))
+    with pytest.raises(GainFileError, match=expected):
+        read_gains(path)
+
+
+def test_recorded_gains_round_trip(tmp_path):
+    path = tmp_path / "g.yaml"
+    recorded = replace(GAINS, recorded_gains=(0.998, 1.002))
+    write_gains(path, recorded)
+    assert read_gains(path) == recorded
+    doc = YAML(typ="safe").load(path.read_text())
+    assert doc["recorded_gains"] == {"c_left": 0.998, "c_right": 1.002}
+
+
+def test_old_gain_files_without_recorded_gains_still_read(tmp_path):
+    path = tmp_path / "g.yaml"
+    write_gains(path, GAINS)
+    assert "recorded_gains" not in path.read_text()
+    assert read_gains(path).recorded_gains is None
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"),
+    [
+        ("{c_left: 1.0, c_right: 0.0}", "recorded_gains must be positive"),
+        ("{c_left: 1.0}", "missing key 'c_right'"),
+        ("[1.0, 1.0]", "'recorded_gains' must be dict"),
+        ("{c_left: .nan, c_right: 1.0}", "'c_left' must be a finite number"),
+    ],
+)
+def test_invalid_recorded_gains(tmp_path, value, expected):
+    path = tmp_path / "g.yaml"
+    write_gains(path, GAINS)
+    path.write_text(path.read_text() + f"recorded_gains: {value}\n")
     with pytest.raises(GainFileError, match=expected):
         read_gains(path)
