@@ -44,6 +44,8 @@ __all__ = [
 ]
 
 RADIUS_KEYS = MULTIPLIER_KEYS[:2]
+SAME = 1e-12
+"""New multipliers this close (relative) to the ones in the file count as unchanged."""
 
 
 @dataclass(frozen=True)
@@ -209,6 +211,11 @@ def plan_update(
     current = _current(params, path)
     _check_in_force(gains, current, path, name, force)
     new = multipliers(gains, keep_left, against=current)
+    if all(
+        math.isclose(a, b, rel_tol=SAME, abs_tol=0.0)
+        for a, b in ((new.left, current.left), (new.right, current.right))
+    ):
+        new = current  # a repeated export: no rewrite for a last-digit rounding difference
     check_multipliers(new, name, force, ros1=not ros2)
     values = dict(zip(RADIUS_KEYS, (new.left, new.right), strict=True))
     try:

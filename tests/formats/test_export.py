@@ -420,3 +420,16 @@ def test_failed_writes_leave_the_target_byte_identical(tmp_path, monkeypatch, wh
     assert "\n" not in str(caught.value)
     assert path.read_bytes() == DIFFBOT.read_bytes()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]  # no backup, no temp
+
+
+def test_repeating_an_export_changes_nothing(tmp_path):
+    path = tmp_path / "c.yaml"
+    shutil.copy(DIFFBOT, path)
+    assert update_controller_file(path, RECORDED) is not None
+    after = path.read_bytes()
+    m = multipliers(GAINS)
+    again = replace(GAINS, recorded_gains=(m.left, m.right))  # estimated again on that robot
+    assert update_controller_file(path, again) is None  # mean 1 recomputed: last-digit noise
+    assert update_controller_file(path, again, keep_left=True) is None
+    assert path.read_bytes() == after
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml", "c.yaml.bak"]
