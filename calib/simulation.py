@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from calib.robot_config import robot_from_sim, sim_config
-from formats.atomic import atomic_write
+from formats.atomic import atomic_write, output_folder
+from formats.errors import OutputError
 from formats.registry import write_log
 from formats.robot import Robot, robot_yaml
 from formats.run import RunLog, RunMetadata, SonarChannel
@@ -145,17 +149,37 @@ def write_simulated_log(
 
     Returns:
         The log path and the robot file path (None when not written).
+
+    Raises:
+        OutputError: Either file cannot be written; missing folders are created, and a
+            failed run leaves neither file nor the folders it created.
     """
     main = report.runs.main
     description = robot if robot is not None else robot_from_sim(main.config)
-    write_log(output, run_log_from_sim(main, str(output)), description, fmt)
-    if robot is not None:
-        return output, None
-    robot_path = output.with_name(f"{output.stem}.robot.yaml")
-    header = (
-        f"Robot file for {output.name}: simulated {report.runs.scenario.value} run, "
-        f"true d_right/d_left = {report.ratio:g}, seed {report.seed}."
-    )
-    text = robot_yaml(description, header)
-    atomic_write(robot_path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    robot_path = None if robot is not None else output.with_name(f"{output.stem}.robot.yaml")
+    log_existed = os.path.lexists(output)
+    with output_folder(output.parent, output):
+        write_log(output, run_log_from_sim(main, str(output)), description, fmt)
+        if robot_path is None:
+            return output, None
+        header = (
+            f"Robot file for {output.name}: simulated {report.runs.scenario.value} run, "
+            f"true d_right/d_left = {report.ratio:g}, seed {report.seed}."
+        )
+        text = robot_yaml(description, header)
+        try:
+            atomic_write(robot_path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+        except OutputError:
+            if not log_existed:  # a failed run leaves no file: drop the log written above
+                _remove(output)
+            raise
     return output, robot_path
+
+
+def _remove(path: Path) -> None:
+    """Remove a log this run wrote (a file, or a ROS 2 bag folder)."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(OSError):
+            path.unlink()

@@ -179,12 +179,14 @@ def atomic_output(path: Path) -> Iterator[Path]:
         raise OutputError(f"{path}: folder {parent} does not exist")
     if path.is_dir():
         raise OutputError(f"{path}: already exists (remove it first)")
-    scratch = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=parent))
+    scratch: Path | None = None
     try:
+        scratch = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=parent))
         target = scratch / path.name
         yield target
         target.replace(path)
     except OSError as err:
         raise OutputError(f"{path}: cannot write ({err})") from err
     finally:
-        shutil.rmtree(scratch, ignore_errors=True)
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from calib.cli.common import LogArg, Quiet, RobotOpt, Verbose, log_command, save_figure
-from calib.errors import CalibError
 from calib.report import build_report
 from calib.robot_config import resolve_robot
-from formats.atomic import atomic_write
+from formats.atomic import atomic_write, output_folder
 from formats.gains import read_gains
 from formats.registry import read_log
 
@@ -25,7 +26,8 @@ def report(
         Path | None, typer.Option(help="Gain file for the calibrated path (default: estimate).")
     ] = None,
     png: Annotated[
-        Path | None, typer.Option(help="Also write each page as PNG into this folder.")
+        Path | None,
+        typer.Option(help="Also write each page as PNG into this folder (created if missing)."),
     ] = None,
     robot: RobotOpt = None,
     quiet: Quiet = False,
@@ -36,8 +38,6 @@ def report(
         description, _ = resolve_robot(log, robot)
         run = read_log(log, description, progress)
         built = build_report(run, description, read_gains(gains) if gains else None)
-        if png is not None and not png.is_dir():
-            raise CalibError(f"{png}: not a folder")
         from matplotlib.backends.backend_pdf import PdfPages  # noqa: PLC0415
 
         def write_pdf(tmp: Path) -> None:
@@ -45,10 +45,24 @@ def report(
                 for _, figure in built.pages:
                     pdf.savefig(figure)
 
-        atomic_write(output, write_pdf)
-        if png is not None:
-            for i, (name, figure) in enumerate(built.pages, 1):
-                target = png / f"{i:02d}-{name}.png"
-                save_figure(figure, target)
+        # PNGs first, the PDF last; a failure removes the new files and created folders.
+        pngs = (
+            []
+            if png is None
+            else [png / f"{i:02d}-{n}.png" for i, (n, _) in enumerate(built.pages, 1)]
+        )
+        with output_folder(png) if png is not None else contextlib.nullcontext():
+            new_files: list[Path] = []
+            try:
+                for target, (_, figure) in zip(pngs, built.pages, strict=False):
+                    if not os.path.lexists(target):
+                        new_files.append(target)
+                    save_figure(figure, target)
+                atomic_write(output, write_pdf)
+            except BaseException:
+                for path in new_files:
+                    with contextlib.suppress(OSError):
+                        path.unlink()
+                raise
     if not quiet:
         typer.echo(f"report written to {output} ({len(built.pages)} pages)")

@@ -71,10 +71,3 @@ def test_square_report_adds_the_final_positions_page(tmp_path):
     square = matplotlib.image.imread(png / "06-square.png")
     assert square.shape[:2] == (600, 600)
     assert square[..., :3].std() > 0.01
-
-
-def test_report_into_a_missing_folder_leaves_nothing(tmp_path):
-    pdf = tmp_path / "none" / "r.pdf"
-    result = runner.invoke(app, ["report", str(SAMPLES / "wall_taped.csv"), "-o", str(pdf)])
-    assert result.exit_code == ExitCode.INVALID_INPUT
-    assert not pdf.parent.exists()

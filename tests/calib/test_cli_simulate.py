@@ -69,15 +69,6 @@ def test_square_reports_three_runs():
         assert label in result.stdout
 
 
-def test_unwritable_plot_is_one_line_exit_3_and_no_file(tmp_path):
-    out = tmp_path / "missing" / "fig.png"
-    result = runner.invoke(app, ["simulate", "wall", "--distance", "2", "--plot", str(out)])
-    assert result.exit_code == ExitCode.INVALID_INPUT
-    assert result.stderr.count("\n") == 1
-    assert "Traceback" not in result.output
-    assert not out.parent.exists()
-
-
 @pytest.mark.parametrize(
     "args",
     [["simulate", "corridor"], ["simulate", "wall", "--ratio", "7"], ["simulate"]],
