@@ -39,7 +39,8 @@ def export(
         str | None, typer.Option(help="Controller name (default: the one with wheel_radius).")
     ] = None,
     keep_left: Annotated[
-        bool, typer.Option(help="Left multiplier 1.0, the whole ratio on the right wheel.")
+        bool,
+        typer.Option(help="Keep the left multiplier (1.0 in a new file), the ratio on the right."),
     ] = False,
     output: Annotated[
         Path | None, typer.Option("--output", "-o", help="Write here instead of stdout.")
@@ -48,7 +49,7 @@ def export(
         bool,
         typer.Option(
             help="Export anyway (with a warning) a gain that did not converge, multipliers "
-            "outside 0.8..1.25 (ROS 1: 0.5..1.5), or into a file changed since the recording."
+            "outside 0.8..1.25, or into a file changed since the recording."
         ),
     ] = False,
     dry_run: Annotated[
