@@ -72,6 +72,13 @@ def _existing_text(path: Path) -> str | None:
         raise OutputError(f"{path}: cannot read the file to compare with ({err})") from err
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.samefile(b)
+    except (OSError, ValueError):  # a missing or unreachable target is not the gain file
+        return False
+
+
 def run_export(job: ExportJob) -> ExportOutcome:
     """Run an export job.
 
@@ -82,6 +89,9 @@ def run_export(job: ExportJob) -> ExportOutcome:
     """
     gains = read_gains(job.gains)
     name = str(job.gains)
+    for target in (job.into, job.output):
+        if target is not None and _same_file(target, job.gains):
+            raise ExportError(f"{target}: the export would overwrite the gain file itself")
     if job.into is not None:
         if job.fmt not in ROS_FORMATS:
             raise ExportError(f"--into updates ROS controller files; not with --format {job.fmt}")

@@ -21,10 +21,11 @@ already holds (``1, 1`` for a new file):
 gets 1.0).
 
 Refusals (:class:`ExportError`), unless forced: a gain file that did not converge; a new
-multiplier outside :data:`SANE_RANGE`; ROS 1 values outside :data:`ROS1_RANGE`; a target
-whose multiplier ratio differs from the gains recorded in force (:data:`RATIO_TOLERANCE`),
-that is a controller file changed since the recording. Always refused: multipliers that
-are not finite or below :data:`SMALLEST` (1e-6: they would print as, or round to, 0).
+multiplier outside :data:`SANE_RANGE`; a target whose multiplier ratio differs from the
+gains recorded in force (:data:`RATIO_TOLERANCE`), that is a controller file changed since
+the recording. Forced ROS 1 values outside :data:`ROS1_RANGE` get a second warning. Always
+refused: multipliers that are not finite or below :data:`SMALLEST` (1e-6: they would print
+as, or round to, 0).
 
 Updating an existing controller file changes only the two radius multipliers: ruamel's
 round-trip loader locates them, and the new numbers are spliced into the original text, so

@@ -225,3 +225,12 @@ def test_failed_into_leaves_the_target_byte_identical(tmp_path, monkeypatch, err
     assert line == f"calib: error: {target}: cannot write ({os.strerror(err)})"
     assert target.read_bytes() == DIFFBOT.read_bytes()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml", "recorded.yaml"]
+
+
+@pytest.mark.parametrize("flag", ["-o", "--into"])
+def test_export_never_overwrites_the_gain_file(tmp_path, flag):
+    gains = _gains(tmp_path)
+    before = gains.read_bytes()
+    line = _one_line_error(runner.invoke(app, ["export", str(gains), flag, str(gains)]))
+    assert line == f"calib: error: {gains}: the export would overwrite the gain file itself"
+    assert gains.read_bytes() == before
