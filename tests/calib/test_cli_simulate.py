@@ -48,11 +48,16 @@ def _final_gain(output: str) -> float:
 
 
 def test_wall_summary_is_deterministic_and_reports_the_gain():
-    args = ["simulate", "wall", "--ratio", "1.004", "--distance", "12", "--seed", "5"]
+    # The final gain of a 16 m sonar wall run scatters by 4.2e-4 (standard deviation over
+    # seeds 0-9 at this ratio, mean error 2.6e-4): 2e-3 is five of them, and the 2 % effect
+    # is ten times that, so an adaptation that does nothing fails by a wide margin.
+    args = ["simulate", "wall", "--ratio", "1.02", "--distance", "16", "--seed", "5"]
     first, second = runner.invoke(app, args), runner.invoke(app, args)
     assert first.exit_code == 0, first.output
     assert first.stdout == second.stdout
-    assert _final_gain(first.stdout) == pytest.approx(1.004, abs=2e-3)
+    assert _final_gain(first.stdout) == pytest.approx(1.02, abs=2e-3)
+    off = runner.invoke(app, [*args, "--no-adapt"])
+    assert _final_gain(off.stdout) == 1.0
 
 
 def test_no_adapt_keeps_the_unit_gain():

@@ -68,9 +68,14 @@ def test_mixed_variants_group_and_keep_their_order():
     results = replay_variants(run, robot, variants)
     assert [r.variant.name for r in results] == ["a", "b", "c", "d"]
     assert results[0].robot.adaptation.gamma_p == 0.0
-    assert results[1].time.size < results[0].time.size  # every second orientation
+    # No orientation of this run is discarded: every=2 keeps every second one.
+    np.testing.assert_array_equal(results[1].time, results[0].time[::2])
     for r in results:
-        assert abs(r.estimate.c_right - 1.004) < 1.5e-3
+        # The true ratio lies in the estimate's 95 % interval, which is narrow enough
+        # (half-width below 5e-4, an eighth of the 0.4 % effect) to tell it from 1.
+        low, high = r.estimate.ci95
+        assert low <= 1.004 <= high
+        assert high - low < 1e-3
 
 
 def test_replay_cli_json():
@@ -80,7 +85,11 @@ def test_replay_cli_json():
     assert result.exit_code == ExitCode.OK, result.output
     rows = [json.loads(line) for line in result.stdout.splitlines()]
     assert [r["gamma"] for r in rows] == [0.01, 0.1]
-    assert all(abs(r["c_right"] - 1.004) < 1e-3 for r in rows)
+    for r in rows:  # the sample's true ratio (sample_logs/README.md) inside a narrow interval
+        low, high = r["ci95"]
+        assert low <= 1.004 <= high
+        assert high - low < 1e-3
+        assert low <= r["c_right"] <= high
     bad = runner.invoke(app, ["replay", str(SAMPLES / "wall_taped.csv"), "--variant", "x:foo=1"])
     assert bad.exit_code == ExitCode.INVALID_INPUT
     assert "unknown key 'foo'" in bad.stderr

@@ -128,28 +128,84 @@ def test_gain_and_parameter_conversions_are_inverse():
     assert float(p_from_gains(1.0, 1.0)) == 0.0
 
 
-@settings(max_examples=300, deadline=None)
+def _library_law(state, theta, u1, gamma, p_m):
+    return mrac_step(INTEGRAL, state, theta, u1, p_m, gamma=gamma)
+
+
+def _popov_sums(law, gamma, p0, p_m, theta0, u1s):
+    """Close ``law`` with the Eq. 17 plant (no bias) and form the Popov sums from the plant.
+
+    ``e(k+1)`` is the plant's own a-posteriori model error ``theta_m(k+1) - theta(k+1)``, with
+    the reference model (Eq. 15) run by the test, and ``m(k+1) = (p_m - p(k+1)) u1(k)`` with
+    the ``p(k+1)`` the law put in force over the interval. Returns the partial sums
+    ``S_N = sum_{k<=N} e(k+1) (-m(k+1))`` and the law's own reported errors.
+    """
+    state = mrac_init(p0)
+    theta, theta_m, total = theta0, 0.0, 0.0
+    sums, reported, plant_errors = [], [], []
+    for u1 in u1s:
+        state, e_law = law(state, theta, u1, gamma, p_m)
+        p_next = float(state.p)
+        theta = float(heading_plant_step(theta, p_next, 0.0, u1))
+        theta_m += p_m * u1
+        e = theta_m - theta
+        total += e * (-(p_m - p_next) * u1)
+        sums.append(total)
+        reported.append(float(e_law))
+        plant_errors.append(e)
+    return np.array(sums), np.array(reported), np.array(plant_errors)
+
+
+@settings(max_examples=200, deadline=None)
 @given(
     gamma=st.floats(1e-3, 1e3),
     p0=st.floats(-0.5, 0.5),
     p_m=st.floats(-0.2, 0.2),
-    steps=st.lists(st.tuples(st.floats(-1.0, 1.0), st.floats(-3.0, 3.0)), min_size=1, max_size=60),
+    theta0=st.floats(-0.5, 0.5),
+    u1s=st.lists(st.floats(-3.0, 3.0), min_size=1, max_size=60),
 )
-def test_hyperstability_popov_inequality(gamma, p0, p_m, steps):
-    """Sum_{k<=N} e(k+1) * (-m(k+1)) >= -(p(0) - p_m)^2 / (2 gamma) for every N (Eqs. 24-27).
+def test_hyperstability_popov_inequality(gamma, p0, p_m, theta0, u1s):
+    """Notes §3 (Eqs. 24-27): S_N >= -(p(0) - p_m)^2 / (2 gamma) for every N.
 
-    The inequality holds for any orientation sequence (the plant is arbitrary), so theta and
-    u1 are drawn freely.
+    e and p are the library law's, closed through the Eq. 17 plant; the law's reported error
+    must be the plant's model error, so neither can be replaced by something else.
     """
-    state = mrac_init(p0)
+    sums, reported, plant_errors = _popov_sums(_library_law, gamma, p0, p_m, theta0, u1s)
+    np.testing.assert_allclose(reported, plant_errors, rtol=1e-9, atol=1e-12)
     bound = -((p0 - p_m) ** 2) / (2 * gamma)
-    total = 0.0
-    for theta, u1 in steps:
-        state, e = mrac_step(INTEGRAL, state, theta, u1, p_m, gamma=gamma)
-        m = (p_m - float(state.p)) * u1
-        total += float(e) * (-m)
-        scale = 1e-9 * (1.0 + abs(bound) + abs(total))
-        assert total >= bound - scale
+    slack = 1e-9 * (1.0 + abs(bound) + np.abs(sums))
+    assert np.all(sums >= bound - slack)
+
+
+def _noise_law(rng):
+    """Broken law: adapts on noise instead of the model error."""
+
+    def law(state, theta, u1, gamma, p_m):
+        noise = float(rng.normal(0.0, 0.05))
+        p = state.p + gamma * noise * u1
+        return MracState(theta_m=state.theta_m + p_m * u1, p_integral=p, p=p), np.array(noise)
+
+    return law
+
+
+def _wrong_sign_law(state, theta, u1, gamma, p_m):
+    """Broken law: the update of Eq. 19 with the wrong sign."""
+    _, e = mrac_step(INTEGRAL, state, theta, u1, p_m, gamma=gamma)
+    p = state.p - gamma * e * u1
+    return MracState(theta_m=state.theta_m + p_m * u1, p_integral=p, p=p), e
+
+
+@pytest.mark.parametrize("broken", ["noise", "wrong sign"])
+def test_popov_inequality_is_violated_by_a_broken_law(broken):
+    """The check above has teeth: the same sums on the same plant fall below the bound."""
+    gamma, p0, p_m, theta0 = 0.3, 0.05, 0.01, 0.02
+    u1s = np.random.default_rng(4).uniform(0.5, 1.5, 60)
+    bound = -((p0 - p_m) ** 2) / (2 * gamma)
+    good, _, _ = _popov_sums(_library_law, gamma, p0, p_m, theta0, u1s)
+    assert good.min() >= bound
+    law = _noise_law(np.random.default_rng(7)) if broken == "noise" else _wrong_sign_law
+    bad, _, _ = _popov_sums(law, gamma, p0, p_m, theta0, u1s)
+    assert bad.min() < bound - 10 * abs(bound)
 
 
 def test_curved_reference_model_is_tracked_with_one_step_of_drift():

@@ -11,23 +11,36 @@ import pytest
 from replay.decomposition import decompose_errors
 from replay.errors import ConfigError
 from replay.mrac import MracConfig
-from replay.path import arc, straight, turn
+from replay.path import SegmentKind, arc, straight, turn
 from replay.plant import PlantConfig
 from replay.scenarios import run_scenario, true_diameters, wall_config
 from replay.segments import SegmentTest, is_adaptation_interval
+from replay.sensors import sonar_ranges
 from replay.simulator import OrientationSource, simulate
 from tests.replay.helpers import closed_form_drift, drift_per_metre, steady_mask
 
 B = 0.52  # nominal = true wheelbase of the default robot (m)
+U1 = 2 * 0.4 * 0.7 / B  # nominal (ds^L + ds^R) / b over one 0.7 s interval at 0.4 m/s (rad)
 
 
-@pytest.mark.parametrize("ratio", [0.995, 1.004, 1.008])
+# Spread of the final gain after a 16 m sonar wall run with the default PI law: over seeds
+# 0-9 its standard deviation is 4.1e-4 to 4.2e-4 for d^R/d^L = 0.98, 1.004 and 1.02 (the mean
+# error below 3e-4, the largest 1.0e-3). GAIN_TOL is five of those standard deviations; the
+# ratios below are 2 % off so that no adaptation (gain 1) misses by ten tolerances.
+GAIN_TOL = 2e-3
+
+
+@pytest.mark.parametrize("ratio", [0.98, 1.02])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_wall_adaptation_finds_the_diameter_ratio_despite_sonar_noise(ratio, seed):
     run = simulate(wall_config(ratio, adapt=True), (straight(16.0, 0.4),), seed)
-    assert len(run.adaptation.time) > 30
-    assert np.isnan(run.heading.theta).sum() < len(run.heading.theta)  # some measurements used
-    assert abs(run.final_gain - ratio) < 2e-3
+    # Every step used a valid sonar orientation, the one measured at its time.
+    rows = np.searchsorted(run.heading.time, run.adaptation.time)
+    np.testing.assert_array_equal(run.heading.time[rows], run.adaptation.time)
+    np.testing.assert_array_equal(run.heading.theta[rows], run.adaptation.theta)
+    assert np.all(np.isfinite(run.adaptation.theta))
+    assert abs(1.0 - ratio) >= 10 * GAIN_TOL
+    assert run.final_gain == pytest.approx(ratio, abs=GAIN_TOL)
 
 
 def test_heading_error_grows_linearly_without_adaptation_and_stays_bounded_with_it():
@@ -46,8 +59,8 @@ def test_heading_error_grows_linearly_without_adaptation_and_stays_bounded_with_
     assert abs(on.errors.contour[-1]) < 0.3 * abs(off.errors.contour[-1])
 
 
-def test_misalignment_drift_and_its_compensating_gain():
-    mu = 0.004  # rad/m
+@pytest.mark.parametrize("mu", [0.004, 0.04])  # rad/m
+def test_misalignment_drift_and_its_compensating_gain(mu):
     plant = PlantConfig(misalignment=mu, quantize=False)
     off = simulate(
         replace(
@@ -58,12 +71,18 @@ def test_misalignment_drift_and_its_compensating_gain():
     assert drift_per_metre(off) == pytest.approx(mu, rel=1e-6)
     # Straight needs 2 (q - 1) / (b (q + 1)) = -mu with q = v^R/v^L = 1/c^R (equal diameters).
     q = (1 - mu * B / 2) / (1 + mu * B / 2)
-    on = simulate(
-        replace(wall_config(1.0, adapt=True), plant=replace(plant, quantize=True)),
-        (straight(16.0, 0.4),),
-        seed=4,
-    )
-    assert on.final_gain == pytest.approx(1 / q, abs=2e-3)
+    # Exact orientations, continuous encoders, gamma u1^2 = 1: the fixed point is reached to
+    # rounding (1e-11 observed), while the gain differs from 1 by mu b = 2e-3 or 2e-2.
+    exact = _noise_free_direct(1.0, mrac=MracConfig(law="integral", gamma=1 / U1**2))
+    exact = replace(exact, plant=plant)
+    assert simulate(exact, (straight(16.0, 0.4),)).final_gain == pytest.approx(1 / q, abs=1e-9)
+    if mu * B > 10 * GAIN_TOL:  # sonar noise: only an effect ten tolerances large is tested
+        on = simulate(
+            replace(wall_config(1.0, adapt=True), plant=replace(plant, quantize=True)),
+            (straight(16.0, 0.4),),
+            seed=4,
+        )
+        assert on.final_gain == pytest.approx(1 / q, abs=GAIN_TOL)
 
 
 def test_true_wheelbase_scales_the_drift():
@@ -87,6 +106,17 @@ def test_roughness_makes_encoders_over_count_travel():
     assert run.distance[-1] < 8.0 * (1 - 0.005)
 
 
+def _slip_turn(run):
+    """Per period: heading change the wheel angles explain minus the true one (rad).
+
+    Encoders see the wheel angle; slip loses ground travel they cannot see.
+    """
+    d = np.array(run.config.plant.wheel_diameter)
+    travel = 0.5 * d * np.diff(run.encoder_angle, axis=0)
+    unslipped = (travel[:, 1] - travel[:, 0]) / run.config.plant.wheelbase
+    return np.diff(run.pose[:, 2]) - unslipped
+
+
 def test_slip_events_turn_the_robot_and_depend_on_the_seed():
     plant = PlantConfig(slip_rate=2.0, slip_fraction=1.0)
     config = replace(
@@ -96,8 +126,20 @@ def test_slip_events_turn_the_robot_and_depend_on_the_seed():
     b = simulate(config, (straight(6.0, 0.4),), seed=2)
     clean = simulate(replace(config, plant=PlantConfig()), (straight(6.0, 0.4),), seed=1)
     assert abs(clean.pose[-1, 2]) < 1e-3
-    assert abs(a.pose[-1, 2]) > 2e-3
-    assert a.pose[-1, 2] != b.pose[-1, 2]
+    np.testing.assert_allclose(_slip_turn(clean), 0.0, atol=1e-12)
+    largest = 0.4 * 1.05 * clean.config.drive.period / B  # one wheel's travel per period / b
+    sums = []
+    for run in (a, b):
+        turn_by_slip = _slip_turn(run)
+        events = np.abs(turn_by_slip) > 1e-12
+        # 2 events per metre over 6 m: Poisson with mean 12 (4..25 holds with 99.5 %).
+        assert 4 <= np.count_nonzero(events) <= 25
+        assert np.max(np.abs(turn_by_slip)) <= largest
+        sums.append(float(turn_by_slip.sum()))
+        # The slips turn the robot: the encoder-seen heading stays (cross-coupling) near 0.
+        assert run.pose[-1, 2] == pytest.approx(sums[-1], abs=1e-3)
+    # Each slip turns by up to 7.7 mrad: the seeds draw different events.
+    assert abs(sums[0] - sums[1]) > 5e-3
 
 
 def test_runs_are_deterministic_for_a_seed():
@@ -106,7 +148,16 @@ def test_runs_are_deterministic_for_a_seed():
     c = simulate(config, path, seed=8)
     np.testing.assert_array_equal(a.pose, b.pose)
     np.testing.assert_array_equal(a.compensation, b.compensation)
-    assert not np.array_equal(a.sonar.range, c.sonar.range)
+    residuals = []
+    for run in (a, c):
+        rows = np.searchsorted(run.time, run.sonar.time - 1e-9)
+        true = np.array([sonar_ranges(run.pose[r], run.config.sonar) for r in rows])
+        residuals.append(run.sonar.range - true[np.arange(rows.size), run.sonar.sensor])
+    inlier = (np.abs(residuals[0]) < 0.01) & (np.abs(residuals[1]) < 0.01)
+    for r in residuals:  # the sonar noise, 2 mm (robust scale; outliers excluded)
+        assert 1.4826 * np.median(np.abs(r[inlier])) == pytest.approx(2e-3, rel=0.15)
+    # A different seed draws independent noise (about 280 readings: |corr| < 0.25 is 4 sigma).
+    assert abs(np.corrcoef(residuals[0][inlier], residuals[1][inlier])[0, 1]) < 0.25
 
 
 def test_sonar_schedule_and_adaptation_rate():
@@ -116,8 +167,42 @@ def test_sonar_schedule_and_adaptation_rate():
         assert np.max(np.diff(times)) <= 0.08 + 1e-9  # each sonar at least every 80 ms
     intervals = np.diff(run.heading.time)
     assert 0.6 <= np.median(intervals) <= 0.8  # one orientation about every 0.7 s
-    # Adaptation steps only happen on straight, constant-command intervals.
-    assert run.adaptation.time.min() > run.config.ramp_time
+
+
+def test_adaptation_steps_only_on_straight_constant_intervals_of_a_path_with_turns():
+    """Every step closes an interval inside one straight at full constant command; no other."""
+    config = replace(
+        wall_config(1.004, adapt=True, orientation_source=OrientationSource.DIRECT),
+        direct_noise=math.radians(0.2),
+    )
+    path = (
+        straight(3.0, 0.4),
+        turn(-math.pi / 2, 0.15),
+        straight(3.0, 0.4),
+        arc(1.0, math.pi / 2, 0.3),
+        straight(3.0, 0.4),
+    )
+    run = simulate(config, path, seed=1)
+    expected, per_segment = [], {}
+    for t_prev, t in zip(run.heading.time[:-1], run.heading.time[1:], strict=True):
+        window = (run.time >= t_prev - 1e-9) & (run.time < t - 1e-9)
+        segments = np.unique(run.segment[window])
+        commands = run.commands[window]
+        if (
+            segments.size == 1
+            and path[int(segments[0])].kind is SegmentKind.STRAIGHT
+            and np.all(commands[:, 0] == commands[:, 1])
+            and np.ptp(commands[:, 0]) <= 1e-3 * commands[0, 0]
+            and commands[0, 0] > 0
+        ):
+            expected.append(t)
+            per_segment[int(segments[0])] = per_segment.get(int(segments[0]), 0) + 1
+    assert sorted(per_segment) == [0, 2, 4]  # each straight has steps ...
+    assert min(per_segment.values()) >= 3
+    np.testing.assert_allclose(run.adaptation.time, expected, rtol=0, atol=1e-9)  # ... only those
+    # The gain in force changes only at those steps: constant through turns, arcs and ramps.
+    changes = run.time[1:][np.diff(run.compensation[:, 1]) != 0]
+    assert set(np.round(changes, 6)) <= set(np.round(run.adaptation.time, 6))
 
 
 def test_segment_test():
@@ -225,11 +310,20 @@ def test_adaptation_skips_intervals_with_changing_commands():
 
 
 def test_discarded_orientations_do_not_stretch_u1():
+    """Each step's u1 is the encoder travel since the previous orientation, discarded or not."""
     config = wall_config(1.004, adapt=True)
     config = replace(config, sonar=replace(config.sonar, noise_sigma=0.006))
     run = simulate(config, (straight(12.0, 0.4),), seed=3)
-    assert np.isnan(run.heading.theta).sum() >= 1
-    np.testing.assert_allclose(run.adaptation.u1, 2 * 0.4 * 0.7 / B, rtol=0.02)
+    at = np.searchsorted(run.heading.time, run.adaptation.time)
+    previous = run.heading.time[at - 1]
+    after_discard = np.isnan(run.heading.theta[at - 1])
+    assert np.count_nonzero(after_discard) >= 1  # the case under test occurs in this run
+    rows, rows_prev = (np.searchsorted(run.time, t - 1e-9) for t in (run.adaptation.time, previous))
+    counts = run.counts.astype(np.float64)
+    nominal, n = run.config.nominal, run.config.drive.counts_per_rev
+    travel = math.pi * nominal.wheel_diameter * (counts[rows] - counts[rows_prev]).sum(axis=1) / n
+    np.testing.assert_allclose(run.adaptation.u1, travel / nominal.wheelbase, rtol=1e-12)
+    np.testing.assert_allclose(run.adaptation.u1, 2 * 0.4 * 0.7 / B, rtol=0.02)  # one interval
 
 
 def test_adaptation_without_cross_coupling_is_refused():
