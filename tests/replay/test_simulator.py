@@ -318,7 +318,9 @@ def test_discarded_orientations_do_not_stretch_u1():
     previous = run.heading.time[at - 1]
     after_discard = np.isnan(run.heading.theta[at - 1])
     assert np.count_nonzero(after_discard) >= 1  # the case under test occurs in this run
-    rows, rows_prev = (np.searchsorted(run.time, t - 1e-9) for t in (run.adaptation.time, previous))
+    rows, rows_prev = (
+        np.searchsorted(run.time, t - 1e-9) for t in (run.adaptation.time, previous)
+    )
     counts = run.counts.astype(np.float64)
     nominal, n = run.config.nominal, run.config.drive.counts_per_rev
     travel = math.pi * nominal.wheel_diameter * (counts[rows] - counts[rows_prev]).sum(axis=1) / n
