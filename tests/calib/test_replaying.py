@@ -36,6 +36,7 @@ def test_parse_variants_and_grids():
 
 
 def test_64_gamma_variants_in_one_pass_equal_each_alone():
+    """Vectorisation only; fidelity to the equations: test_fidelity_replaying.py."""
     result = simulate_wall(1.004, seed=8)
     run, robot = run_log_from_sim(result), robot_from_sim(result.config)
     variants = grid("gamma", "log:0.005:5:64")

@@ -120,6 +120,7 @@ def test_cross_coupling_removes_the_friction_orientation_error():
 
 
 def test_controllers_step_a_batch_like_single_robots_and_keep_inputs():
+    """Vectorisation only; fidelity to the equations: test_fidelity_cross_coupling.py."""
     drive, coupling = DriveConfig(), CouplingConfig()
     counts = np.array([[10.0, 12.0], [0.0, 3.0], [100.0, 90.0]])
     commands = np.array([[2000.0, 2000.0], [1500.0, 1400.0], [-300.0, 300.0]])

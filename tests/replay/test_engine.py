@@ -79,6 +79,7 @@ def test_weights_predict_the_spread_of_the_estimate():
 
 
 def test_variants_replay_in_one_pass():
+    """Vectorisation only; fidelity to the superposition: test_fidelity_engine.py."""
     noise = np.random.default_rng(3).normal(0, 2e-3, K)
     theta, p = _closed_loop(PI, noise, p_fixed=0.0)
     gammas = np.array([0.01, 0.05, 0.3])

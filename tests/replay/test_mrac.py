@@ -115,6 +115,7 @@ def test_pi_gain_bound_is_enforced():
 
 
 def test_variants_in_one_call_equal_single_runs():
+    """Vectorisation only; fidelity to the notes' equations: test_fidelity_mrac.py."""
     gammas = np.array([0.01, 0.3, 2.0, 40.0])
     together = _run(INTEGRAL, gammas, 60)
     for i, g in enumerate(gammas):

@@ -101,8 +101,10 @@ def test_roughness_makes_encoders_over_count_travel():
         wall_config(1.0, adapt=False, orientation_source=OrientationSource.NONE), plant=plant
     )
     run = simulate(config, (straight(8.0, 0.4),), seed=1)
-    # The robot stops when the encoders say 8 m; the ground saw 8 / (1 + r) on average.
-    assert run.distance[-1] == pytest.approx(8.0 / 1.01, rel=2e-3)
+    # The robot stops when the encoders say 8 m; the ground saw 8 E[1 / (1 + r)] with r
+    # exponential of mean 0.01: 1 - 0.01 + 2e-4 - 6e-6 = 0.990194. The 1 % effect is ten
+    # times the tolerance (seeds 1-3 land within 4.6e-4 of it).
+    assert run.distance[-1] == pytest.approx(8.0 * 0.990194, rel=1e-3)
     assert run.distance[-1] < 8.0 * (1 - 0.005)
 
 
@@ -339,4 +341,8 @@ def test_results_are_read_only():
         run.pose[0, 0] = 1.0
     with pytest.raises(ValueError, match="read-only"):
         run.errors.contour[0] = 1.0
-    assert run.distance[-1] == pytest.approx(1.0, abs=2e-3)  # the last sample is logged
+    # The last sample logged is the first whose encoder-measured progress reaches 1 m.
+    rim = math.pi * run.config.nominal.wheel_diameter / run.config.drive.counts_per_rev
+    progress = 0.5 * rim * run.counts.sum(axis=1)
+    assert progress[-2] < 1.0 <= progress[-1]
+    assert run.distance[-1] == pytest.approx(progress[-1], abs=5e-4)  # a count or two
