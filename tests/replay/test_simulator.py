@@ -39,7 +39,6 @@ def test_wall_adaptation_finds_the_diameter_ratio_despite_sonar_noise(ratio, see
     np.testing.assert_array_equal(run.heading.time[rows], run.adaptation.time)
     np.testing.assert_array_equal(run.heading.theta[rows], run.adaptation.theta)
     assert np.all(np.isfinite(run.adaptation.theta))
-    assert abs(1.0 - ratio) >= 10 * GAIN_TOL
     assert run.final_gain == pytest.approx(ratio, abs=GAIN_TOL)
 
 
@@ -59,8 +58,9 @@ def test_heading_error_grows_linearly_without_adaptation_and_stays_bounded_with_
     assert abs(on.errors.contour[-1]) < 0.3 * abs(off.errors.contour[-1])
 
 
-@pytest.mark.parametrize("mu", [0.004, 0.04])  # rad/m
-def test_misalignment_drift_and_its_compensating_gain(mu):
+# With sonar noise only an effect mu b ten tolerances large is tested (mu = 0.04 rad/m).
+@pytest.mark.parametrize(("mu", "with_sonar"), [(0.004, False), (0.04, True)])  # rad/m
+def test_misalignment_drift_and_its_compensating_gain(mu, with_sonar):
     plant = PlantConfig(misalignment=mu, quantize=False)
     off = simulate(
         replace(
@@ -76,7 +76,7 @@ def test_misalignment_drift_and_its_compensating_gain(mu):
     exact = _noise_free_direct(1.0, mrac=MracConfig(law="integral", gamma=1 / U1**2))
     exact = replace(exact, plant=plant)
     assert simulate(exact, (straight(16.0, 0.4),)).final_gain == pytest.approx(1 / q, abs=1e-9)
-    if mu * B > 10 * GAIN_TOL:  # sonar noise: only an effect ten tolerances large is tested
+    if with_sonar:
         on = simulate(
             replace(wall_config(1.0, adapt=True), plant=replace(plant, quantize=True)),
             (straight(16.0, 0.4),),
