@@ -56,7 +56,9 @@ def test_wall_summary_is_deterministic_and_reports_the_gain():
     assert first.exit_code == 0, first.output
     assert first.stdout == second.stdout
     assert _final_gain(first.stdout) == pytest.approx(1.02, abs=2e-3)
-    off = runner.invoke(app, [*args, "--no-adapt"])
+    # Unadapted, this robot reaches the wall after 7.7 m: compare over 6 m.
+    off = runner.invoke(app, [*args[:4], "--distance", "6", "--seed", "5", "--no-adapt"])
+    assert off.exit_code == 0, off.output
     assert _final_gain(off.stdout) == 1.0
 
 
