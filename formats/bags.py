@@ -1,7 +1,7 @@
 """ROS 1 bags and ROS 2 bags (sqlite3 and mcap storage), through rosbags.
 
-- ROS 1: ``rosbags.rosbag1`` reads any name (only rosbags' AnyReader insists on ``*.bag``)
-  and bz2/lz4 chunk compression.
+- ROS 1: :mod:`formats.ros1_scan` reads any name, bz2/lz4 chunks, and the intact prefix of a
+  truncated bag, with bounded memory.
 - ROS 2: a bag folder with ``metadata.yaml``, or a bare ``.db3``/``.mcap`` storage file.
 - A sqlite3 bag whose ``-wal`` file holds rows: rosbags opens the database immutable and would
   silently skip them, so the database and its WAL are copied to a temporary folder and
@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from formats.errors import LogFormatError, UnknownColumnWarning
+from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
 from formats.ros_common import RunAccumulator, TopicInfo, normalize_type, resolve_topics
 from formats.ros_write import atomic_output, ros_events
 
@@ -105,23 +106,43 @@ def _read(
     return acc.finish(fmt, sha)
 
 
-def read_ros1(path: Path, robot: Robot | None = None, progress: Progress | None = None) -> RunLog:
-    """Read a ROS 1 bag (any file name, compressed or not).
+def read_ros1(
+    path: Path,
+    robot: Robot | None = None,
+    progress: Progress | None = None,
+    *,
+    strict: bool = False,
+    limits: ReadLimits | None = None,
+) -> RunLog:
+    """Read a ROS 1 bag (any file name, compressed or not), recovering a truncated one.
+
+    The bag is read record by record (:mod:`formats.ros1_scan`) with bounded memory. A bag
+    cut short (no index, or a record cut by the end of the file) gives the run of its intact
+    prefix with a :class:`~formats.DamagedLogWarning` saying how much was recovered; a chunk
+    that fails to decompress is dropped with a warning.
+
+    Args:
+        path: The bag.
+        robot: Robot description (topic mapping, wheel geometry); defaults when None.
+        progress: Called with (messages read, messages in total).
+        strict: Refuse a truncated or damaged bag instead of warning.
+        limits: Resource limits (default :data:`formats.limits.DEFAULT_LIMITS`).
 
     Raises:
-        LogFormatError: Unreadable bag, or a mapping problem (see
-            :func:`formats.ros_common.resolve_topics`).
+        LogFormatError: Unreadable bag, a resource limit exceeded, a truncated or damaged bag
+            with ``strict`` (the message says "truncated" for a truncated bag), or a mapping
+            problem (see :func:`formats.ros_common.resolve_topics`).
     """
-    from rosbags.rosbag1 import Reader  # noqa: PLC0415
-
     from formats.robot import Robot as RobotType  # noqa: PLC0415
+    from formats.ros1_scan import Ros1Bag  # noqa: PLC0415
 
     robot = robot or RobotType()
     store = _typestore(1)
     try:
-        with Reader(path) as reader:
+        with path.open("rb") as stream:
+            bag = Ros1Bag(path, stream, limits or DEFAULT_LIMITS, Damage(path, strict))
             return _read(
-                path, robot, reader, store.deserialize_ros1, "ros1", sha256_of(path), progress
+                path, robot, bag, store.deserialize_ros1, "ros1", sha256_of(path), progress
             )
     except LogFormatError:
         raise

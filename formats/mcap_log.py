@@ -4,17 +4,21 @@ CDR messages are decoded with rosbags' ROS 2 typestore; JSON messages (as Foxglo
 write them, with ``jsonschema`` schemas) with a small decoder: the JSON object's fields are
 read by name like the ROS message's (``header.stamp.sec``/``nanosec``, or ``nsec``). The
 schema name gives the message type (``pkg/msg/Type`` or ``pkg/Type``). Chunks may be
-uncompressed, lz4 or zstd.
+uncompressed, lz4 or zstd; they are read by :mod:`formats.mcap_scan` (CRC checks, recovery
+of a truncated file, resource limits).
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Collection
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from formats.bags import Progress, sha256_of
 from formats.errors import LogFormatError
+from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
+from formats.mcap_scan import McapFile
 from formats.ros_common import (
     RunAccumulator,
     TopicInfo,
@@ -41,85 +45,92 @@ def _decoder(path: Path, store: Any, encoding: str, msgtype: str, topic: str) ->
     raise LogFormatError(f"{path}: topic {topic}: unsupported message encoding {encoding!r}")
 
 
-def read_mcap(path: Path, robot: Robot | None = None, progress: Progress | None = None) -> RunLog:
-    """Read a bare MCAP file into the canonical run.
+def read_mcap(
+    path: Path,
+    robot: Robot | None = None,
+    progress: Progress | None = None,
+    *,
+    strict: bool = False,
+    limits: ReadLimits | None = None,
+) -> RunLog:
+    """Read a bare MCAP file into the canonical run, recovering a truncated one.
+
+    The file is read record by record (:mod:`formats.mcap_scan`) with bounded memory: through
+    its summary when intact, else by a linear scan of its intact prefix, with a
+    :class:`~formats.DamagedLogWarning` saying how much was recovered. Chunks are checked
+    against their stored CRC; a damaged chunk is dropped with a warning naming its offset,
+    and chunks without a CRC are reported once.
+
+    Args:
+        path: The MCAP file.
+        robot: Robot description (topic mapping, wheel geometry); defaults when None.
+        progress: Called with (messages read, messages in total).
+        strict: Refuse a truncated or damaged file instead of warning.
+        limits: Resource limits (default :data:`formats.limits.DEFAULT_LIMITS`).
 
     Raises:
-        LogFormatError: Unreadable file, unknown encoding or type on a mapped topic, or a
-            mapping problem.
+        LogFormatError: Unreadable file, a resource limit exceeded, a truncated or damaged
+            file with ``strict`` (the message says "truncated" for a truncated file), unknown
+            encoding or type on a mapped topic, or a mapping problem.
     """
-    from mcap.exceptions import McapError  # noqa: PLC0415
-    from mcap.reader import make_reader  # noqa: PLC0415
     from rosbags.typesys import Stores, get_typestore  # noqa: PLC0415
 
     from formats.robot import Robot as RobotType  # noqa: PLC0415
 
     robot = robot or RobotType()
     store = get_typestore(Stores.ROS2_HUMBLE)
+    damage = Damage(path, strict)
     try:
         with path.open("rb") as stream:
-            reader = make_reader(stream)
-            summary = reader.get_summary()
-            if summary is None:
-                raise LogFormatError(
-                    f"{path}: MCAP file without a summary section (unindexed, or the recorder "
-                    "stopped early); re-index it, for example with `mcap recover`"
-                )
-            if summary.statistics is None:
-                raise LogFormatError(f"{path}: MCAP summary has no statistics record")
-            counts = summary.statistics.channel_message_counts
-            channels = summary.channels
-            schemas = summary.schemas
+            log = McapFile(path, stream, limits or DEFAULT_LIMITS, damage)
             info: dict[str, TopicInfo] = {}
-            kinds: dict[int, tuple[str, str, str]] = {}
-            for cid, channel in channels.items():
-                schema = schemas.get(channel.schema_id)
-                msgtype = normalize_type(schema.name) if schema is not None else "unknown"
-                kinds[cid] = (channel.topic, msgtype, channel.message_encoding)
+            for cid, channel in log.channels.items():
                 old = info.get(channel.topic)
-                total = counts.get(cid, 0) + (old.count if old else 0)
-                info[channel.topic] = TopicInfo(channel.topic, msgtype, total)
+                total = log.counts.get(cid, 0) + (old.count if old else 0)
+                info[channel.topic] = TopicInfo(
+                    channel.topic, normalize_type(channel.schema), total
+                )
             decoders: dict[int, Any] = {}
 
             def decode(cid: int, data: bytes) -> Any:
+                channel = log.channels[cid]
                 if cid not in decoders:
-                    topic, msgtype, encoding = kinds[cid]
-                    decoders[cid] = _decoder(path, store, encoding, msgtype, topic)
-                return decoders[cid](data)
-
-            def peek(topic: str) -> Any:
-                for _, channel, message in reader.iter_messages(topics=[topic]):
-                    try:
-                        return decode(channel.id, message.data)
-                    except LogFormatError:
-                        raise
-                    except Exception as err:
-                        raise LogFormatError(
-                            f"{path}: topic {topic}: cannot decode message ({err})"
-                        ) from err
-                return None
-
-            mapping = resolve_topics(path, list(info.values()), robot, peek)
-            acc = RunAccumulator(path, robot, mapping)
-            wanted = [t for t in info if acc.wants(t)]
-            total = sum(info[t].count for t in wanted)
-            for done, (_, channel, message) in enumerate(reader.iter_messages(topics=wanted), 1):
+                    decoders[cid] = _decoder(
+                        path,
+                        store,
+                        channel.encoding,
+                        normalize_type(channel.schema),
+                        channel.topic,
+                    )
                 try:
-                    decoded = decode(channel.id, message.data)
-                except LogFormatError:
-                    raise
+                    return decoders[cid](data)
                 except Exception as err:
                     raise LogFormatError(
                         f"{path}: topic {channel.topic}: cannot decode message ({err})"
                     ) from err
-                acc.add(channel.topic, message.log_time, decoded)
+
+            def ids(topics: Collection[str]) -> set[int]:
+                return {cid for cid, c in log.channels.items() if c.topic in topics}
+
+            def peek(topic: str) -> Any:
+                for cid, _, data in log.messages(ids([topic])):
+                    return decode(cid, data)
+                return None
+
+            mapping = resolve_topics(path, list(info.values()), robot, peek)
+            acc = RunAccumulator(path, robot, mapping)
+            wanted = ids([t for t in info if acc.wants(t)])
+            total = sum(log.counts.get(cid, 0) for cid in wanted)
+            for done, (cid, log_time, data) in enumerate(log.messages(wanted), 1):
+                acc.add(log.channels[cid].topic, log_time, decode(cid, data))
                 if progress is not None and done % 2000 == 0:
                     progress(done, total)
             if progress is not None:
                 progress(total, total)
+            damage.unchecked_chunks("MCAP")
     except LogFormatError:
         raise
-    except (OSError, McapError) as err:
+    except OSError as err:
         raise LogFormatError(f"{path}: cannot read MCAP ({err})") from err
     except Exception as err:
         raise LogFormatError(
