@@ -1,0 +1,159 @@
+"""MCAP chunk and summary CRCs: a flipped bit is detected, never silently read."""
+
+from __future__ import annotations
+
+import re
+import struct
+
+import numpy as np
+import pytest
+
+from formats.errors import DamagedLogWarning, LogFormatError
+from formats.mcap_log import read_mcap
+from formats.mcap_scan import McapFile
+from tests.formats.hostile import mcap_chunks, write_chunked_mcap
+
+FOOTER = 9 + 20 + 8  # footer record and trailing magic
+
+
+def _flip(data: bytes, pos: int, bit: int = 0) -> bytes:
+    out = bytearray(data)
+    out[pos] ^= 1 << bit
+    return bytes(out)
+
+
+def _without(full, chunk):
+    """Wheel times of ``full`` without the /wheels messages of ``chunk``."""
+    gone = {t for t, topic in zip(chunk.times, chunk.topics, strict=True) if topic == "/wheels"}
+    keep = ~np.isin(full.time_ns, list(gone))
+    return full.time_ns[keep], full.ticks[keep]
+
+
+@pytest.mark.parametrize("path_kind", ["indexed", "scanned"])
+def test_bit_flip_in_an_uncompressed_chunk_drops_that_chunk_with_a_warning(
+    tmp_path, ros2_store, path_kind
+):
+    intact = write_chunked_mcap(tmp_path / "intact.mcap", ros2_store, "NONE")
+    chunks = mcap_chunks(intact)
+    full = read_mcap(intact)
+    victim = chunks[len(chunks) // 2]
+    data = _flip(intact.read_bytes(), (victim.start + victim.end) // 2, bit=3)
+    if path_kind == "scanned":
+        data = data[:-FOOTER]  # no summary: the linear scan checks the CRC too
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(data)
+    crc = rf"MCAP chunk at byte {victim.start} is damaged \(CRC mismatch: stored 0x"
+    with pytest.warns(DamagedLogWarning) as caught:
+        run = read_mcap(damaged)
+    messages = [str(w.message) for w in caught]
+    assert re.search(crc, messages[0])
+    assert len(messages) == (2 if path_kind == "scanned" else 1)
+    assert path_kind == "indexed" or "is truncated" in messages[1]
+    total = sum(len(c.times) for c in chunks)
+    assert sum(dict(run.metadata.messages).values()) == total - len(victim.times)
+    times, ticks = _without(full, victim)
+    assert times.size < full.time_ns.size
+    np.testing.assert_array_equal(run.time_ns, times)
+    np.testing.assert_array_equal(run.ticks, ticks)
+    with pytest.raises(LogFormatError, match=crc):
+        read_mcap(damaged, strict=True)
+
+
+@pytest.mark.parametrize("compression", ["ZSTD", "LZ4"])
+@pytest.mark.parametrize("bit", [0, 5])
+@pytest.mark.parametrize("place", [0.3, 0.5, 0.8])
+def test_bit_flip_in_a_compressed_chunk_is_never_read_silently(
+    tmp_path, ros2_store, compression, bit, place
+):
+    intact = write_chunked_mcap(tmp_path / "intact.mcap", ros2_store, compression)
+    chunks = mcap_chunks(intact)
+    full = read_mcap(intact)
+    victim = chunks[7]
+    header = 9 + 8 + 8 + 8 + 4 + 4 + len(compression.lower()) + 8
+    pos = victim.start + header + int((victim.end - victim.start - header) * place)
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(_flip(intact.read_bytes(), pos, bit))
+    with pytest.warns(DamagedLogWarning) as caught:
+        run = read_mcap(damaged)
+    [message] = [str(w.message) for w in caught]  # CRC mismatch, or corrupt compressed data
+    assert f"MCAP chunk at byte {victim.start} is damaged (" in message
+    times, ticks = _without(full, victim)
+    np.testing.assert_array_equal(run.time_ns, times)
+    np.testing.assert_array_equal(run.ticks, ticks)
+
+
+def test_chunks_without_crc_warn_once_that_they_could_not_be_checked(tmp_path, ros2_store):
+    path = write_chunked_mcap(tmp_path / "nocrc.mcap", ros2_store, "ZSTD", crcs=False)
+    checked = read_mcap(write_chunked_mcap(tmp_path / "crc.mcap", ros2_store, "ZSTD"))
+    count = len(mcap_chunks(path))
+    for strict in (False, True):
+        with pytest.warns(DamagedLogWarning) as caught:
+            run = read_mcap(path, strict=strict)
+        assert [str(w.message) for w in caught] == [
+            (
+                f"{path}: {count} MCAP chunks have no stored CRC; their data could not be checked "
+                "for damage"
+            )
+        ]
+        np.testing.assert_array_equal(run.ticks, checked.ticks)
+
+
+def test_damaged_summary_is_replaced_by_a_scan_of_the_records(tmp_path, ros2_store):
+    intact = write_chunked_mcap(tmp_path / "intact.mcap", ros2_store)
+    raw = intact.read_bytes()
+    (summary_start,) = struct.unpack_from("<Q", raw, len(raw) - FOOTER + 9)
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(_flip(raw, summary_start + 20))
+    with pytest.warns(DamagedLogWarning, match="summary fails its CRC check; scanned the records"):
+        run = read_mcap(damaged)
+    np.testing.assert_array_equal(run.ticks, read_mcap(intact).ticks)
+    with pytest.raises(LogFormatError, match="summary fails its CRC check"):
+        read_mcap(damaged, strict=True)
+
+
+def test_summary_counts_match_the_mcap_library(tmp_path, ros2_store):
+    from mcap.reader import make_reader
+
+    path = write_chunked_mcap(tmp_path / "intact.mcap", ros2_store, "LZ4")
+    with path.open("rb") as stream:
+        summary = make_reader(stream).get_summary()
+        with pytest.warns(DamagedLogWarning, match="truncated"):
+            scanned = McapFile(
+                path, _Prefix(stream, len(path.read_bytes()) - FOOTER), *_damage(path)
+            )
+        indexed = McapFile(path, stream, *_damage(path))
+    assert summary is not None
+    assert summary.statistics is not None
+    expected = dict(summary.statistics.channel_message_counts)
+    assert indexed.counts == expected
+    assert scanned.counts == expected
+    topics = {cid: c.topic for cid, c in summary.channels.items()}
+    assert {cid: c.topic for cid, c in indexed.channels.items()} == topics
+    assert {cid: c.topic for cid, c in scanned.channels.items()} == topics
+
+
+def _damage(path):
+    from formats.limits import DEFAULT_LIMITS, Damage
+
+    return DEFAULT_LIMITS, Damage(path, strict=False)
+
+
+class _Prefix:
+    """A read-only view of the first ``size`` bytes of a stream."""
+
+    def __init__(self, stream, size):
+        self.stream, self.size, self.pos = stream, size, 0
+
+    def seek(self, offset, whence=0):
+        self.pos = self.size + offset if whence == 2 else offset
+        return self.pos
+
+    def tell(self):
+        return self.pos
+
+    def read(self, n=-1):
+        n = self.size - self.pos if n < 0 else min(n, max(self.size - self.pos, 0))
+        self.stream.seek(self.pos)
+        out = self.stream.read(n)
+        self.pos += len(out)
+        return out

@@ -1,0 +1,69 @@
+"""The ROS 1 record scanner against rosbags, on bags written by rosbags and by real rosbag."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from formats.errors import DamagedLogWarning
+from formats.limits import DEFAULT_LIMITS, Damage
+from formats.ros1_scan import Ros1Bag
+from tests.formats.hostile import cut, ros1_chunks, write_chunked_ros1
+
+REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
+REAL = ["robot_localization-husky-test1.bag", "robot_localization-jackal-test2.bag"]
+
+
+def _rosbags_view(path):
+    from rosbags.rosbag1 import Reader
+
+    with Reader(path) as reader:
+        kinds = {(c.id, c.topic, c.msgtype, c.msgcount) for c in reader.connections}
+        data = Counter((c.id, t, bytes(raw)) for c, t, raw in reader.messages())
+    return kinds, data
+
+
+def _scanned(path, stream):
+    bag = Ros1Bag(path, stream, DEFAULT_LIMITS, Damage(path, strict=False))
+    kinds = {(c.id, c.topic, c.msgtype, c.msgcount) for c in bag.connections}
+    data = Counter((c.id, t, raw) for c, t, raw in bag.messages())
+    return kinds, data
+
+
+def _real(name):
+    path = REALBAGS / name
+    if not path.is_file():
+        pytest.skip(f"{path} not present")
+    return path
+
+
+@pytest.mark.parametrize("name", REAL)
+def test_real_rosbag_reads_like_rosbags(name):
+    path = _real(name)
+    with path.open("rb") as stream:
+        assert _scanned(path, stream) == _rosbags_view(path)
+
+
+@pytest.mark.parametrize("compression", [None, "BZ2", "LZ4"])
+def test_rosbags_written_bag_reads_like_rosbags(tmp_path, ros1_store, compression):
+    path = write_chunked_ros1(tmp_path / "run.bag", ros1_store, compression)
+    with path.open("rb") as stream:
+        assert _scanned(path, stream) == _rosbags_view(path)
+
+
+def test_real_rosbag_cut_in_half_keeps_its_complete_chunks(tmp_path):
+    path = _real(REAL[0])
+    chunks = ros1_chunks(path)
+    part = tmp_path / "half.bag"
+    size = cut(path, part, 0.5)
+    kept = [c for c in chunks if c.end <= size]
+    assert 0 < len(kept) < len(chunks)
+    expected = Counter(topic for c in kept for topic in c.topics)
+    with part.open("rb") as stream:
+        with pytest.warns(DamagedLogWarning, match="is truncated"):
+            bag = Ros1Bag(part, stream, DEFAULT_LIMITS, Damage(part, strict=False))
+        assert {c.topic: c.msgcount for c in bag.connections} == dict(expected)
+        times = sorted(t for c in kept for t in c.times)
+        assert sorted(t for _, t, _ in bag.messages()) == times
