@@ -12,6 +12,7 @@ import numpy as np
 
 from formats.bags import checkpointed, ros2_wal_files
 from formats.errors import FormatError
+from formats.limits import DEFAULT_LIMITS, Damage
 from formats.registry import detect_format, read_log
 from formats.run import IntArray
 
@@ -75,14 +76,30 @@ def _rate(times: IntArray) -> float:
 
 
 def _mcap_times(path: Path) -> tuple[dict[str, str], dict[str, list[int]]]:
-    from mcap.reader import make_reader  # noqa: PLC0415
+    from formats.mcap_scan import McapFile  # noqa: PLC0415
 
     types: dict[str, str] = {}
     times: dict[str, list[int]] = defaultdict(list)
     with path.open("rb") as stream:
-        for schema, channel, message in make_reader(stream).iter_messages():
-            types[channel.topic] = schema.name if schema is not None else "unknown"
-            times[channel.topic].append(message.log_time)
+        log = McapFile(path, stream, DEFAULT_LIMITS, Damage(path, strict=False))
+        for channel in log.channels.values():
+            types[channel.topic] = channel.schema
+        for cid, stamp, _ in log.messages(set(log.channels)):
+            times[log.channels[cid].topic].append(stamp)
+    return types, times
+
+
+def _ros1_times(path: Path) -> tuple[dict[str, str], dict[str, list[int]]]:
+    from formats.ros1_scan import Ros1Bag  # noqa: PLC0415
+
+    types: dict[str, str] = {}
+    times: dict[str, list[int]] = defaultdict(list)
+    with path.open("rb") as stream:
+        bag = Ros1Bag(path, stream, DEFAULT_LIMITS, Damage(path, strict=False))
+        for c in bag.connections:
+            types[c.topic] = c.msgtype
+        for con, stamp, _ in bag.messages():
+            times[con.topic].append(stamp)
     return types, times
 
 
@@ -104,7 +121,8 @@ def _bag_times(path: Path, fmt: str) -> tuple[dict[str, str], dict[str, list[int
 
 
 def _log_topics(path: Path, fmt: str) -> tuple[list[TopicSummary], float]:
-    types, lists = _mcap_times(path) if fmt == "mcap" else _bag_times(path, fmt)
+    listing = {"mcap": _mcap_times, "ros1": _ros1_times}.get(fmt)
+    types, lists = listing(path) if listing is not None else _bag_times(path, fmt)
     times = {k: np.sort(np.array(v, dtype=np.int64)) for k, v in lists.items()}
     empty = np.zeros(0, dtype=np.int64)
     topics = [

@@ -120,3 +120,20 @@ def test_ros1_bag_without_index_is_read_to_its_end_as_truncated(tmp_path, ros1_s
     assert sum(dict(run.metadata.messages).values()) == total
     with pytest.raises(LogFormatError, match="truncated"):
         read_ros1(part, strict=True)
+
+
+@pytest.mark.parametrize("fmt", ["mcap-ZSTD", "ros1-BZ2"])
+def test_inspect_lists_the_intact_prefix_of_a_cut_log(tmp_path, ros1_store, ros2_store, fmt):
+    from formats.inspect import inspect_log
+
+    intact, chunks, _ = _intact(tmp_path, fmt, ros1_store, ros2_store)
+    part = tmp_path / "cut.log"
+    size = cut(intact, part, 0.5)
+    kept = [c for c in chunks if c.end <= size]
+    report = inspect_log(part)
+    assert report.error == ""
+    assert {t.name: t.count for t in report.topics} == {
+        name: sum(topic == name for c in kept for topic in c.topics)
+        for name in ("/wheels", "/us/a", "/us/b")
+    }
+    assert any("is truncated" in w for w in report.warnings)
