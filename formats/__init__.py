@@ -19,6 +19,7 @@ from formats.csv_log import (
     write_csv_log,
 )
 from formats.errors import (
+    DamagedLogWarning,
     ExportError,
     FormatError,
     GainFileError,
@@ -45,6 +46,10 @@ from formats.inspect import (
     LogInspection,
     TopicSummary,
     inspect_log,
+)
+from formats.limits import (
+    DEFAULT_LIMITS,
+    ReadLimits,
 )
 from formats.mcap_log import (
     read_mcap,
@@ -78,12 +83,14 @@ from formats.run import (
 
 __all__ = [
     "CSV_COLUMNS",
+    "DEFAULT_LIMITS",
     "MULTIPLIER_KEYS",
     "READERS",
     "ROS1_RANGE",
     "WRITERS",
     "AdaptationParams",
     "CrossCouplingParams",
+    "DamagedLogWarning",
     "DriveParams",
     "ExportError",
     "FormatError",
@@ -93,6 +100,7 @@ __all__ = [
     "LogInspection",
     "Multipliers",
     "OutputError",
+    "ReadLimits",
     "RecordedGains",
     "Robot",
     "RobotFileError",

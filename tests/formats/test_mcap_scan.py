@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import re
 import struct
+from collections import Counter
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from formats.errors import DamagedLogWarning, LogFormatError
 from formats.mcap_log import read_mcap
+from formats.limits import DEFAULT_LIMITS, Damage
 from formats.mcap_scan import McapFile
 from tests.formats.hostile import mcap_chunks, write_chunked_mcap
 
@@ -133,8 +136,6 @@ def test_summary_counts_match_the_mcap_library(tmp_path, ros2_store):
 
 
 def _damage(path):
-    from formats.limits import DEFAULT_LIMITS, Damage
-
     return DEFAULT_LIMITS, Damage(path, strict=False)
 
 
@@ -157,3 +158,36 @@ class _Prefix:
         out = self.stream.read(n)
         self.pos += len(out)
         return out
+
+
+REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "rosbag2-mcap-talker",
+        "rosbag2-mcap-reindex_test_bags-multiple_files",
+        "rosbag2-mcap-bag_with_topics_and_service_events",
+    ],
+)
+def test_rosbag2_written_mcap_files_read_like_the_mcap_library(name):
+    from mcap.reader import make_reader
+
+    files = sorted((REALBAGS / name).glob("*.mcap"))
+    if not files:
+        pytest.skip(f"{REALBAGS / name} not present")
+    for path in files:
+        with path.open("rb") as stream:
+            expected = Counter(
+                (channel.topic, message.log_time, message.data)
+                for _, channel, message in make_reader(stream).iter_messages()
+            )
+            damage = Damage(path, strict=False)
+            log = McapFile(path, stream, DEFAULT_LIMITS, damage)
+            got = Counter(
+                (log.channels[cid].topic, t, data) for cid, t, data in log.messages(set(log.channels))
+            )
+        assert got == expected
+        assert sum(log.counts.values()) == sum(expected.values())
+        assert not damage.dropped
