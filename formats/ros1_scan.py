@@ -250,6 +250,9 @@ class Ros1Bag:
             if record is None:
                 broke = f"at byte {offset} of {self.size} (a record starting there is cut)"
                 break
+            if not record.fields and record.data_len == 0:
+                broke = f"at byte {offset} of {self.size} (zero bytes from there on)"
+                break
             try:
                 op = _op(record.fields)
             except _Malformed as err:

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from formats.errors import DamagedLogWarning, LogFormatError
-from formats.mcap_log import read_mcap
 from formats.limits import DEFAULT_LIMITS, Damage
+from formats.mcap_log import read_mcap
 from formats.mcap_scan import McapFile
 from tests.formats.hostile import mcap_chunks, write_chunked_mcap
 
@@ -186,7 +186,8 @@ def test_rosbag2_written_mcap_files_read_like_the_mcap_library(name):
             damage = Damage(path, strict=False)
             log = McapFile(path, stream, DEFAULT_LIMITS, damage)
             got = Counter(
-                (log.channels[cid].topic, t, data) for cid, t, data in log.messages(set(log.channels))
+                (log.channels[cid].topic, t, data)
+                for cid, t, data in log.messages(set(log.channels))
             )
         assert got == expected
         assert sum(log.counts.values()) == sum(expected.values())

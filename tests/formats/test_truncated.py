@@ -137,3 +137,19 @@ def test_inspect_lists_the_intact_prefix_of_a_cut_log(tmp_path, ros1_store, ros2
         for name in ("/wheels", "/us/a", "/us/b")
     }
     assert any("is truncated" in w for w in report.warnings)
+
+
+@pytest.mark.parametrize("fmt", ["mcap-LZ4", "ros1-LZ4"])
+def test_zero_filled_tail_ends_the_log_like_a_cut(tmp_path, ros1_store, ros2_store, fmt):
+    """A crashed recorder can leave the file's preallocated tail as zeros."""
+    intact, chunks, reader = _intact(tmp_path, fmt, ros1_store, ros2_store)
+    raw = intact.read_bytes()
+    end = chunks[12].end
+    part = tmp_path / "zeros.log"
+    part.write_bytes(raw[:end] + bytes(len(raw) - end))
+    expected = sum(len(c.times) for c in chunks[:13])
+    with pytest.warns(
+        DamagedLogWarning, match=rf"at byte {end} of {len(raw)} .*recovered {expected} messages"
+    ):
+        run = reader(part)
+    assert sum(dict(run.metadata.messages).values()) == expected
