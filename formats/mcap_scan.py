@@ -13,6 +13,7 @@ read, and chunks are decompressed with a cap. Messages come in file order.
 
 from __future__ import annotations
 
+import itertools
 import struct
 import zlib
 from collections.abc import Collection, Iterator
@@ -216,6 +217,9 @@ class McapFile:
         if not have_stats or (message_count and not self.blocks):
             return False  # no counts, or messages outside chunks: the scan finds them
         self.blocks.sort(key=lambda b: b.offset)
+        for before, after in itertools.pairwise(self.blocks):
+            if after.offset < before.offset + before.length:
+                raise _Short(f"its chunk indexes overlap at byte {after.offset}")
         return True
 
     def _check_chunk(self, offset: int, length: int, data_end: int) -> None:

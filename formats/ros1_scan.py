@@ -213,6 +213,7 @@ class Ros1Bag:
         if not self._start <= self.index_pos < self.size:
             return False
         offset = self.index_pos
+        ends: list[int] = []
         try:
             for _ in range(conns):
                 record = self._record(offset, top=True)
@@ -234,7 +235,10 @@ class Ros1Bag:
                 chunk = self._record(pos, top=True) if self._start <= pos < offset else None
                 if chunk is None or _op(chunk.fields) != _CHUNK or chunk.end > self.index_pos:
                     return False
+                if self._blocks and pos < ends[-1]:
+                    return False  # chunks out of order or overlapping: not a trustworthy index
                 self._blocks.append((pos, frozenset(ids)))
+                ends.append(chunk.end)
                 offset = record.end
         except _Malformed:
             return False

@@ -192,3 +192,27 @@ def test_rosbag2_written_mcap_files_read_like_the_mcap_library(name):
         assert got == expected
         assert sum(log.counts.values()) == sum(expected.values())
         assert not damage.dropped
+
+
+def test_summary_listing_a_chunk_twice_is_not_trusted(tmp_path, ros2_store):
+    """A summary without CRC whose chunk index 5 repeats chunk 4 would read chunk 4 twice."""
+    intact = write_chunked_mcap(tmp_path / "intact.mcap", ros2_store, "LZ4", crcs=False)
+    chunks = mcap_chunks(intact)
+    raw = intact.read_bytes()
+    (summary_start,) = struct.unpack_from("<Q", raw, len(raw) - FOOTER + 9)
+
+    def where(c):
+        return struct.pack("<QQ", c.start, c.end - c.start)
+
+    assert raw.count(where(chunks[5]), summary_start) == 1
+    hostile = tmp_path / "hostile.mcap"
+    hostile.write_bytes(raw.replace(where(chunks[5]), where(chunks[4])))
+    with pytest.warns(DamagedLogWarning) as caught:
+        run = read_mcap(hostile)
+    overlap = f"its chunk indexes overlap at byte {chunks[4].start}"
+    assert str(caught[0].message) == (
+        f"{hostile}: MCAP summary is damaged ({overlap}); scanned the records instead"
+    )
+    with pytest.warns(DamagedLogWarning, match="no stored CRC"):
+        expected = read_mcap(intact).metadata.messages
+    assert run.metadata.messages == expected

@@ -67,3 +67,26 @@ def test_real_rosbag_cut_in_half_keeps_its_complete_chunks(tmp_path):
         assert {c.topic: c.msgcount for c in bag.connections} == dict(expected)
         times = sorted(t for c in kept for t in c.times)
         assert sorted(t for _, t, _ in bag.messages()) == times
+
+
+def test_bz2_chunk_that_does_not_decompress_is_dropped_with_a_warning(tmp_path, ros1_store):
+    from formats.bags import read_ros1
+    from formats.errors import LogFormatError
+
+    intact = write_chunked_ros1(tmp_path / "intact.bag", ros1_store, "BZ2")
+    chunks = ros1_chunks(intact)
+    victim = chunks[6]
+    raw = bytearray(intact.read_bytes())
+    raw[raw.index(b"BZh", victim.start) + 1] ^= 0x10  # the chunk's bz2 stream magic
+    damaged = tmp_path / "damaged.bag"
+    damaged.write_bytes(bytes(raw))
+    full = read_ros1(intact)
+    text = rf"ROS 1 bag chunk at byte {victim.start} is damaged \(bz2 data is corrupt"
+    with pytest.warns(DamagedLogWarning, match=text):
+        run = read_ros1(damaged)
+    gone = Counter(victim.topics)
+    assert dict(run.metadata.messages) == {
+        topic: count - gone[topic] for topic, count in full.metadata.messages
+    }
+    with pytest.raises(LogFormatError, match=text):
+        read_ros1(damaged, strict=True)
