@@ -131,7 +131,7 @@ class Ros1Bag:
         stream.seek(0)
         if stream.read(len(MAGIC)) != MAGIC:
             raise LogFormatError(f"{path}: not a ROS 1 bag of format 2.0 (bad magic)")
-        head = self._record(len(MAGIC), top=True)
+        head = self._record(len(MAGIC))
         if head is None:
             raise LogFormatError(f"{path}: ROS 1 bag is truncated inside its bag header")
         try:
@@ -158,7 +158,7 @@ class Ros1Bag:
     def _where(self, offset: int, what: str = "record") -> str:
         return f"{self.path}: ROS 1 bag {what} at byte {offset}"
 
-    def _record(self, offset: int, top: bool) -> _Record | None:
+    def _record(self, offset: int) -> _Record | None:
         """The record at ``offset`` (header parsed, data not read); None when cut by EOF.
 
         Raises:
@@ -185,7 +185,7 @@ class Ros1Bag:
                 f"of {limit} (a damaged or hostile length field)"
             )
         data_at = offset + 8 + header_len
-        if top and data_at + data_len > self.size:
+        if data_at + data_len > self.size:
             return None
         try:
             fields = _fields(header)
@@ -216,13 +216,13 @@ class Ros1Bag:
         ends: list[int] = []
         try:
             for _ in range(conns):
-                record = self._record(offset, top=True)
+                record = self._record(offset)
                 if record is None or _op(record.fields) != _CONNECTION:
                     return False
                 self._connection(record.fields, self._data(record))
                 offset = record.end
             for _ in range(chunks):
-                record = self._record(offset, top=True)
+                record = self._record(offset)
                 if record is None or _op(record.fields) != _CHUNK_INFO:
                     return False
                 pos = _num(record.fields, "chunk_pos", _U64)
@@ -232,7 +232,7 @@ class Ros1Bag:
                     cid, count = struct.unpack_from("<II", pairs, k)
                     self._counts[cid] = self._counts.get(cid, 0) + count
                     ids.add(cid)
-                chunk = self._record(pos, top=True) if self._start <= pos < offset else None
+                chunk = self._record(pos) if self._start <= pos < offset else None
                 if chunk is None or _op(chunk.fields) != _CHUNK or chunk.end > self.index_pos:
                     return False
                 if self._blocks and pos < ends[-1]:
@@ -250,7 +250,7 @@ class Ros1Bag:
         offset, broke = self._start, ""
         first, last, total = None, None, 0
         while offset < self.size:
-            record = self._record(offset, top=True)
+            record = self._record(offset)
             if record is None:
                 broke = f"at byte {offset} of {self.size} (a record starting there is cut)"
                 break
@@ -349,7 +349,7 @@ class Ros1Bag:
         for offset, ids in self._blocks:
             if ids.isdisjoint(by_id) or offset in self.damage.dropped:
                 continue
-            record = self._record(offset, top=True)
+            record = self._record(offset)
             if record is None:
                 raise LogFormatError(f"{self._where(offset)}: the file changed while read")
             found = self._chunk(record, register=False)
