@@ -3,9 +3,8 @@
 - ROS 1: ``rosbags.rosbag1`` reads any name (only rosbags' AnyReader insists on ``*.bag``)
   and bz2/lz4 chunk compression.
 - ROS 2: a bag folder with ``metadata.yaml``, or a bare ``.db3``/``.mcap`` storage file.
-- A sqlite3 bag whose ``-wal`` file holds rows: rosbags opens the database immutable and would
-  silently skip them, so the database and its WAL are copied to a temporary folder and
-  checkpointed there; the user's files are never touched.
+  sqlite3 storage is read by :mod:`formats.ros2_sqlite` (paths with ``%``, ``#``, ``?``,
+  WAL rows, truncated or damaged files); mcap storage through rosbags.
 """
 
 from __future__ import annotations
@@ -21,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from formats.errors import LogFormatError, UnknownColumnWarning
+from formats.ros2_sqlite import bag_storage, open_sqlite_bag, ros2_wal_files
 from formats.ros_common import RunAccumulator, TopicInfo, normalize_type, resolve_topics
 from formats.ros_write import atomic_output, ros_events
 
@@ -105,13 +105,20 @@ def _read(
     return acc.finish(fmt, sha)
 
 
-def read_ros1(path: Path, robot: Robot | None = None, progress: Progress | None = None) -> RunLog:
+def read_ros1(
+    path: Path,
+    robot: Robot | None = None,
+    progress: Progress | None = None,
+    *,
+    strict: bool = False,
+) -> RunLog:
     """Read a ROS 1 bag (any file name, compressed or not).
 
     Raises:
         LogFormatError: Unreadable bag, or a mapping problem (see
             :func:`formats.ros_common.resolve_topics`).
     """
+    del strict  # nothing to refuse yet
     from rosbags.rosbag1 import Reader  # noqa: PLC0415
 
     from formats.robot import Robot as RobotType  # noqa: PLC0415
@@ -127,13 +134,6 @@ def read_ros1(path: Path, robot: Robot | None = None, progress: Progress | None 
         raise
     except Exception as err:
         raise LogFormatError(f"{path}: cannot read ROS 1 bag ({err})") from err
-
-
-def ros2_wal_files(path: Path) -> list[Path]:
-    """Non-empty ``-wal`` files of a ROS 2 sqlite bag (folder or ``.db3`` file)."""
-    dbs = sorted(path.glob("*.db3")) if path.is_dir() else [path]
-    wals = [db.with_name(db.name + "-wal") for db in dbs]
-    return [w for w in wals if w.is_file() and w.stat().st_size > 0]
 
 
 @contextmanager
@@ -169,20 +169,34 @@ def checkpointed(path: Path) -> Iterator[Path]:
         shutil.rmtree(scratch, ignore_errors=True)
 
 
-def read_ros2(path: Path, robot: Robot | None = None, progress: Progress | None = None) -> RunLog:
+def read_ros2(
+    path: Path,
+    robot: Robot | None = None,
+    progress: Progress | None = None,
+    *,
+    strict: bool = False,
+) -> RunLog:
     """Read a ROS 2 bag folder, or a bare ``.db3`` or ``.mcap`` storage file.
 
-    Raises:
-        LogFormatError: Unreadable bag, or a mapping problem.
-    """
-    from rosbags.rosbag2 import Reader  # noqa: PLC0415
+    A truncated or damaged sqlite3 file is read up to its first unreadable page, with a
+    :class:`~formats.errors.DamagedLogWarning`; with ``strict`` it is refused.
 
+    Raises:
+        LogFormatError: Unreadable bag, storage files outside the bag folder, a truncated or
+            damaged file with ``strict``, or a mapping problem.
+    """
     from formats.robot import Robot as RobotType  # noqa: PLC0415
 
     robot = robot or RobotType()
     store = _typestore(2)
+    storage = bag_storage(path)
     sha = sha256_of(path)
     try:
+        if storage.storage == "sqlite3" and storage.compression != "file":
+            with open_sqlite_bag(path, storage, strict=strict) as bag:
+                return _read(path, robot, bag, store.deserialize_cdr, "ros2", sha, progress)
+        from rosbags.rosbag2 import Reader  # noqa: PLC0415
+
         with checkpointed(path) as readable, Reader(readable) as reader:
             return _read(path, robot, reader, store.deserialize_cdr, "ros2", sha, progress)
     except LogFormatError:

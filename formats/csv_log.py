@@ -10,7 +10,10 @@ Columns (header names, any order):
   force) and the triple ``x``/``y``/``theta`` (ground truth, m, m, rad).
 
 Unknown columns are ignored with an :class:`~formats.errors.UnknownColumnWarning`. Encoder
-wraparound is unwrapped when the robot description gives ``encoder_bits``.
+wraparound is unwrapped when the robot description gives ``encoder_bits``. A last row cut
+short (no line end, fewer cells than the header: a truncated log) is dropped with a
+:class:`~formats.errors.DamagedLogWarning`, or refused with ``strict``; an unclosed quote is
+an error naming its row.
 """
 
 from __future__ import annotations
@@ -26,7 +29,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from formats.atomic import atomic_write
-from formats.errors import LogFormatError, RunModelError, UnknownColumnWarning
+from formats.counters import unwrap_counts
+from formats.errors import DamagedLogWarning, LogFormatError, RunModelError, UnknownColumnWarning
 from formats.run import FloatArray, IntArray, RunLog, RunMetadata, SonarChannel
 
 if TYPE_CHECKING:
@@ -44,18 +48,6 @@ GROUPS = {
     "truth": ("x", "y", "theta"),
 }
 CSV_COLUMNS = REQUIRED + SONAR + tuple(c for g in GROUPS.values() for c in g)
-
-
-def unwrap_counts(raw: IntArray, bits: int) -> IntArray:
-    """Unwrap a counter of ``bits`` width into cumulative counts (first value kept).
-
-    Each step is taken as the signed difference modulo ``2**bits`` closest to zero.
-    """
-    span = 1 << bits
-    steps = np.diff(raw.astype(np.int64), axis=0)
-    steps = np.mod(steps + span // 2, span) - span // 2
-    start = raw[:1].astype(np.int64)
-    return np.asarray(np.concatenate([start, start + np.cumsum(steps, axis=0)]), dtype=np.int64)
 
 
 def _where(path: Path, row: int, column: str) -> str:
@@ -118,35 +110,66 @@ def _counts(frame: pd.DataFrame, column: str, path: Path) -> IntArray:
     return np.asarray(values.astype(np.int64), dtype=np.int64)
 
 
-def _check_layout(raw: bytes, path: Path) -> None:
-    """Refuse duplicate header names and rows with more non-empty cells than the header.
+def _check_layout(raw: bytes, path: Path, *, strict: bool) -> bytes:
+    """``raw`` without a cut-short last row; refuse what pandas would misread.
 
-    pandas would silently rename a duplicate; a trailing comma (empty extra cell) is fine.
+    Refused: duplicate header names (pandas would silently rename one), rows with more
+    non-empty cells than the header (a trailing comma, an empty extra cell, is fine) and a
+    quote that opens a field without closing it on its line (the rest of the file would
+    become one cell). A last row without a line end and with fewer cells than the header is
+    a log cut mid-row: it is dropped with a :class:`DamagedLogWarning` (refused with
+    ``strict``).
     """
-    rows = csv.reader(raw.decode("utf-8-sig", errors="replace").splitlines())
+    lines = raw.decode("utf-8-sig", errors="replace").splitlines()
+    rows = csv.reader(lines)
     names = [n.strip() for n in next(rows, [])]
+    if rows.line_num > 1:
+        raise LogFormatError(f"{path}: row 1 (header): a quote opens a field that never closes")
     seen: set[str] = set()
     for name in names:
         if name and name in seen:
             raise LogFormatError(f"{path}: row 1 (header): column '{name}' appears twice")
         seen.add(name)
-    for number, row in enumerate(rows, 2):
-        if len(row) > len(names) and any(cell.strip() for cell in row[len(names) :]):
-            raise LogFormatError(
-                f"{path}: row {number}: {len(row)} cells but the header names {len(names)}"
-            )
+    number, row = 1, names
+    try:
+        for row in rows:
+            number += 1
+            if rows.line_num != number:
+                raise LogFormatError(
+                    f"{path}: row {number}: a quote opens a field that does not close on its line"
+                )
+            if len(row) > len(names) and any(cell.strip() for cell in row[len(names) :]):
+                raise LogFormatError(
+                    f"{path}: row {number}: {len(row)} cells but the header names {len(names)}"
+                )
+    except csv.Error as err:
+        raise LogFormatError(
+            f"{path}: row {number + 1}: unreadable row ({err}; a quote that never closes?)"
+        ) from err
+    if number > 1 and not raw.endswith((b"\n", b"\r")) and len(row) < len(names):
+        what = (
+            f"{path}: row {number}: the last row is cut short ({len(row)} of {len(names)} "
+            "cells, no line end): the log is truncated"
+        )
+        if strict:
+            raise LogFormatError(what)
+        warnings.warn(f"{what}; dropped that row", DamagedLogWarning, stacklevel=3)
+        return raw[: raw.rfind(b"\n") + 1]
+    return raw
 
 
-def read_csv_log(path: Path, robot: Robot | None = None) -> RunLog:
+def read_csv_log(path: Path, robot: Robot | None = None, *, strict: bool = False) -> RunLog:
     """Read a CSV calibration log into a :class:`RunLog`.
 
     Args:
         path: The CSV file.
         robot: Robot description (for ``encoder_bits``); stored in the run's metadata.
+        strict: Refuse a log cut mid-row instead of dropping its partial last row.
 
     Raises:
-        LogFormatError: Unreadable file, missing column, or an invalid cell; the message names
-            the file, the row (1 is the header) and the column.
+        LogFormatError: Unreadable file, missing column, an invalid cell or an unclosed
+            quote, or (``strict``) a cut-short last row; the message names the file, the row
+            (1 is the header) and the column.
     """
     import pandas as pd  # noqa: PLC0415 - pandas is slow to import
 
@@ -154,7 +177,8 @@ def read_csv_log(path: Path, robot: Robot | None = None) -> RunLog:
         raw = path.read_bytes()
     except OSError as err:
         raise LogFormatError(f"{path}: cannot read CSV ({err.strerror or err})") from err
-    _check_layout(raw, path)
+    sha256 = hashlib.sha256(raw).hexdigest()
+    raw = _check_layout(raw, path, strict=strict)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", pd.errors.ParserWarning)  # trailing commas
@@ -241,9 +265,7 @@ def read_csv_log(path: Path, robot: Robot | None = None) -> RunLog:
         raise LogFormatError(
             f"{path}: row {bad[0] + 2}, column '{GROUPS['gains'][bad[1]]}': gains must be positive"
         )
-    metadata = RunMetadata(
-        source=str(path), sha256=hashlib.sha256(raw).hexdigest(), robot=robot, fmt="csv"
-    )
+    metadata = RunMetadata(source=str(path), sha256=sha256, robot=robot, fmt="csv")
     try:
         return RunLog(
             time_ns=time_ns,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 __all__ = [
+    "DamagedLogWarning",
     "ExportError",
     "FormatError",
     "GainFileError",
@@ -44,3 +45,7 @@ class OutputError(FormatError, OSError):
 
 class UnknownColumnWarning(UserWarning):
     """A log has columns or fields the tool does not use; they are ignored."""
+
+
+class DamagedLogWarning(UnknownColumnWarning):
+    """A log is truncated or damaged; what could be read intact is used (``strict`` refuses)."""

@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import warnings
 from collections import defaultdict
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from formats.bags import checkpointed, ros2_wal_files
+from formats.bags import checkpointed
 from formats.errors import FormatError
 from formats.registry import detect_format, read_log
+from formats.ros2_sqlite import bag_storage, open_sqlite_bag, ros2_wal_files
 from formats.run import IntArray
 
 if TYPE_CHECKING:
@@ -92,10 +94,14 @@ def _bag_times(path: Path, fmt: str) -> tuple[dict[str, str], dict[str, list[int
 
     types: dict[str, str] = {}
     times: dict[str, list[int]] = defaultdict(list)
-    with (
-        checkpointed(path) as readable,
-        Reader1(readable) if fmt == "ros1" else Reader2(readable) as reader,
-    ):
+    storage = bag_storage(path) if fmt == "ros2" else None
+    with ExitStack() as stack:
+        reader: Any
+        if storage is not None and storage.storage == "sqlite3" and storage.compression != "file":
+            reader = stack.enter_context(open_sqlite_bag(path, storage))
+        else:
+            readable = stack.enter_context(checkpointed(path))
+            reader = stack.enter_context(Reader1(readable) if fmt == "ros1" else Reader2(readable))
         for c in reader.connections:
             types[c.topic] = c.msgtype
         for con, stamp, _ in reader.messages():

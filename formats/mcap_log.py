@@ -41,13 +41,20 @@ def _decoder(path: Path, store: Any, encoding: str, msgtype: str, topic: str) ->
     raise LogFormatError(f"{path}: topic {topic}: unsupported message encoding {encoding!r}")
 
 
-def read_mcap(path: Path, robot: Robot | None = None, progress: Progress | None = None) -> RunLog:
+def read_mcap(
+    path: Path,
+    robot: Robot | None = None,
+    progress: Progress | None = None,
+    *,
+    strict: bool = False,
+) -> RunLog:
     """Read a bare MCAP file into the canonical run.
 
     Raises:
         LogFormatError: Unreadable file, unknown encoding or type on a mapped topic, or a
             mapping problem.
     """
+    del strict  # nothing to refuse yet
     from mcap.exceptions import McapError  # noqa: PLC0415
     from mcap.reader import make_reader  # noqa: PLC0415
     from rosbags.typesys import Stores, get_typestore  # noqa: PLC0415

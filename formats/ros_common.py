@@ -3,7 +3,9 @@
 Messages (type names in ROS 2 form, ``pkg/msg/Type``):
 
 - ``sensor_msgs/msg/JointState``: wheel positions (rad) become counts through
-  ``encoder_counts_per_rev``; when positions are absent, velocities are integrated (warning).
+  ``encoder_counts_per_rev``, unwrapped when the robot gives ``encoder_bits`` (a driver that
+  publishes a wrapping counter as an angle); when positions are absent, velocities are
+  integrated (warning).
 - ``sensor_msgs/msg/Range``, one topic per sonar: readings outside the message's
   ``min_range..max_range`` (and NaN) become ``inf`` (no valid echo): the sonar fired, so the
   reading still counts toward a filter window, and the filter drops it.
@@ -29,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from formats.counters import unwrap_counts
 from formats.errors import LogFormatError, RunModelError, UnknownColumnWarning
 from formats.run import FloatArray, IntArray, RunLog, RunMetadata, SonarChannel
 
@@ -498,6 +501,8 @@ class RunAccumulator:
             t, joints = t[with_pos], joints[with_pos]
         if np.all(np.isfinite(joints[:, :2])):
             ticks = np.round(joints[:, :2] * scale).astype(np.int64)
+            if robot.encoder_bits is not None:
+                ticks = unwrap_counts(ticks, robot.encoder_bits)
         elif np.all(np.isfinite(joints[:, 2:])):
             warnings.warn(
                 f"{path}: topic {self.mapping.wheels} has no positions; integrating velocities",

@@ -1,0 +1,409 @@
+"""ROS 2 bags: storage files from ``metadata.yaml``, and sqlite3 storage read with ``sqlite3``.
+
+- Paths are paths: rosbags opens a database through a ``file:`` URI built from the raw path,
+  so ``%41`` in a name reads another file and ``#`` or ``?`` cut it short. Here each database
+  is opened through a ``file:`` URI whose path is percent-quoted, ``immutable`` (read-only,
+  no lock, no ``-shm``): the user's files are never written.
+- ``metadata.yaml`` naming a storage file outside the bag folder (``..`` or an absolute path)
+  is refused; split bags are read in time order across their files.
+- A database whose ``-wal`` file holds rows is copied with its WAL to a temporary folder and
+  read there, WAL rows included (rosbags would silently skip them).
+- A truncated or damaged database (shorter than its header says, cut mid-page, or a table
+  read fails): a temporary copy of its whole pages is read in row order up to the first
+  unreadable page, with a :class:`~formats.errors.DamagedLogWarning` saying how much was
+  recovered; ``strict`` refuses it instead.
+"""
+
+from __future__ import annotations
+
+import heapq
+import importlib
+import shutil
+import sqlite3
+import tempfile
+import warnings
+from collections.abc import Collection, Iterator
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass
+from pathlib import Path, PurePath
+from typing import Any
+from urllib.parse import quote
+
+from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
+
+__all__ = [
+    "SQLITE_MAGIC",
+    "BagStorage",
+    "SqliteBag",
+    "SqliteConnection",
+    "bag_storage",
+    "open_sqlite_bag",
+    "ros2_wal_files",
+]
+
+SQLITE_MAGIC = b"SQLite format 3\x00"
+_HEADER = 100  # bytes of the sqlite database header
+
+
+@dataclass(frozen=True)
+class BagStorage:
+    """Where a ROS 2 bag's messages are.
+
+    Attributes:
+        storage: ``sqlite3`` or ``mcap``.
+        files: The storage files, in bag order.
+        compression: ``metadata.yaml`` compression mode (``""``, ``message`` or ``file``).
+    """
+
+    storage: str
+    files: tuple[Path, ...]
+    compression: str = ""
+
+
+def _is_sqlite(path: Path) -> bool:
+    try:
+        with path.open("rb") as stream:
+            return stream.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
+    except OSError:
+        return False
+
+
+def _metadata(bag: Path) -> dict[str, Any]:
+    from ruamel.yaml import YAML  # noqa: PLC0415
+    from ruamel.yaml.error import YAMLError  # noqa: PLC0415
+
+    meta = bag / "metadata.yaml"
+    try:
+        document = YAML(typ="safe").load(meta.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, YAMLError) as err:
+        raise LogFormatError(f"{meta}: cannot read bag metadata ({err})") from err
+    info = document.get("rosbag2_bagfile_information") if isinstance(document, dict) else None
+    if not isinstance(info, dict):
+        raise LogFormatError(f"{meta}: no rosbag2_bagfile_information mapping")
+    return info
+
+
+def _inside(bag: Path, name: object) -> Path:
+    """A ``relative_file_paths`` entry as a file of the bag folder (refused outside it)."""
+    meta = bag / "metadata.yaml"
+    if not isinstance(name, str) or not name:
+        raise LogFormatError(f"{meta}: relative_file_paths entry {name!r} is not a file name")
+    relative = PurePath(name)
+    if relative.is_absolute() or ".." in relative.parts:
+        raise LogFormatError(
+            f"{meta}: relative_file_paths names {name!r}, outside the bag folder; storage "
+            "files must lie in the bag folder"
+        )
+    if len(relative.parts) > 1 and relative.parts[0] == bag.name:
+        relative = PurePath(*relative.parts[1:])  # early rosbag2 wrote "bag/bag_0.db3"
+    file = bag / relative
+    if not file.is_file():
+        raise LogFormatError(f"{meta}: storage file {name!r} is missing from the bag folder")
+    return file
+
+
+def bag_storage(path: Path) -> BagStorage:
+    """Storage kind and files of a ROS 2 bag folder or bare storage file.
+
+    Raises:
+        LogFormatError: Unreadable ``metadata.yaml``, or one naming missing storage files or
+            files outside the bag folder.
+    """
+    if not path.is_dir():
+        return BagStorage("sqlite3" if _is_sqlite(path) else "mcap", (path,))
+    if (path / "metadata.yaml").is_file():
+        info = _metadata(path)
+        names = info.get("relative_file_paths") or []
+        if not isinstance(names, list):
+            raise LogFormatError(f"{path / 'metadata.yaml'}: relative_file_paths is not a list")
+        files = tuple(_inside(path, name) for name in names)
+        storage = str(info.get("storage_identifier") or "")
+        if not storage:
+            storage = "sqlite3" if files and all(_is_sqlite(f) for f in files) else "mcap"
+        mode = str(info.get("compression_mode") or "").lower()
+        return BagStorage(storage, files, "" if mode == "none" else mode)
+    dbs = sorted(path.glob("*.db3"))
+    if dbs:
+        return BagStorage("sqlite3", tuple(dbs))
+    return BagStorage("mcap", tuple(sorted(path.glob("*.mcap"))))
+
+
+def ros2_wal_files(path: Path) -> list[Path]:
+    """Non-empty ``-wal`` files of a ROS 2 sqlite bag (folder or ``.db3`` file)."""
+    dbs = sorted(path.glob("*.db3")) if path.is_dir() else [path]
+    wals = [db.with_name(db.name + "-wal") for db in dbs]
+    return [w for w in wals if w.is_file() and w.stat().st_size > 0]
+
+
+def _connect(db: Path, query: str) -> sqlite3.Connection:
+    """Open ``db`` through a URI whose path is percent-quoted (``%``, ``#``, ``?`` stay text)."""
+    return sqlite3.connect(f"file:{quote(str(db.absolute()))}?{query}", uri=True)
+
+
+def _page_size(head: bytes) -> int:
+    size = int.from_bytes(head[16:18], "big")
+    return 65536 if size == 1 else size
+
+
+def _header_problem(db: Path) -> str | None:
+    """Why ``db`` is truncated according to its own header, or None.
+
+    Raises:
+        LogFormatError: Not a sqlite database, or shorter than its header.
+    """
+    try:
+        with db.open("rb") as stream:
+            head = stream.read(_HEADER)
+        size = db.stat().st_size
+    except OSError as err:
+        raise LogFormatError(f"{db}: cannot open sqlite database ({err.strerror or err})") from err
+    if not head.startswith(SQLITE_MAGIC):
+        raise LogFormatError(f"{db}: not a sqlite database (a ROS 2 sqlite3 storage file)")
+    if len(head) < _HEADER:
+        raise LogFormatError(f"{db}: truncated sqlite database ({size} bytes, no full header)")
+    page = _page_size(head)
+    if page < 512 or page & (page - 1):
+        raise LogFormatError(f"{db}: damaged sqlite database (page size {page})")
+    if size % page:
+        return f"{size} bytes, not a whole number of {page}-byte pages"
+    declared = int.from_bytes(head[28:32], "big")
+    if declared and head[24:28] == head[92:96] and size < declared * page:
+        return f"{size} bytes of the {declared * page} its header declares"
+    return None
+
+
+_Row = tuple[int, int, int, str, bytes]
+"""(timestamp ns, file index, row id, topic, data): ordered by time, then file and row."""
+
+
+class _Storage:
+    """One opened database file of a bag."""
+
+    def __init__(self, index: int, db: Path, scratch: Path, *, strict: bool) -> None:
+        self.index, self.db = index, db
+        self.recovered: list[tuple[int, int, int, bytes]] | None = None
+        self.topics: dict[int, tuple[str, str, str]] = {}
+        self.counts: dict[int, int] = {}
+        problem = _header_problem(db)
+        source, query = db, "mode=ro&immutable=1"
+        if problem is None and ros2_wal_files(db):
+            source = scratch / f"{index}" / db.name
+            source.parent.mkdir()
+            shutil.copyfile(db, source)
+            shutil.copyfile(db.with_name(db.name + "-wal"), source.with_name(db.name + "-wal"))
+            query = "mode=rw"  # the copy: sqlite reads the WAL (and may write its -shm there)
+        elif problem is not None:
+            source = scratch / f"{index}" / db.name
+            source.parent.mkdir()
+            _whole_pages(db, source)
+        self.connection = _connect(source, query)
+        try:
+            self._load(problem, strict=strict)
+        except BaseException:
+            self.connection.close()
+            raise
+
+    def _load(self, problem: str | None, *, strict: bool) -> None:
+        if problem is not None:
+            self.connection.execute("PRAGMA writable_schema=ON")  # trust the file's size
+        self.topics = self._topics()
+        if problem is None:
+            try:
+                self.counts = dict(
+                    self.connection.execute(
+                        "SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"
+                    ).fetchall()
+                )
+            except sqlite3.DatabaseError as err:
+                problem = f"reading its messages failed: {err}"
+        if problem is not None:
+            if strict:
+                raise LogFormatError(
+                    f"{self.db}: truncated or damaged sqlite database ({problem}); refused "
+                    "(strict)"
+                )
+            self._recover(problem)
+
+    def _topics(self) -> dict[int, tuple[str, str, str]]:
+        """Topic id -> (name, type, serialization format)."""
+        try:
+            tables = {
+                str(name)
+                for (name,) in self.connection.execute(
+                    "SELECT name FROM sqlite_master WHERE type='table'"
+                )
+            }
+            if not {"messages", "topics"} <= tables:
+                raise LogFormatError(
+                    f"{self.db}: not a ROS 2 sqlite bag (no messages and topics tables)"
+                )
+            rows = self.connection.execute(
+                "SELECT id, name, type, serialization_format FROM topics"
+            ).fetchall()
+        except sqlite3.DatabaseError as err:
+            raise LogFormatError(
+                f"{self.db}: truncated or damaged sqlite database: its topics cannot be read "
+                f"({err})"
+            ) from err
+        return {int(i): (str(n), str(t), str(f)) for i, n, t, f in rows}
+
+    def _recover(self, problem: str) -> None:
+        """Read rows in row order up to the first unreadable page."""
+        rows: list[tuple[int, int, int, bytes]] = []
+        cursor = self.connection.execute(
+            "SELECT timestamp, rowid, topic_id, data FROM messages ORDER BY rowid"
+        )
+        try:
+            for stamp, rowid, topic, data in cursor:
+                if not (isinstance(stamp, int) and isinstance(data, bytes)):
+                    break
+                rows.append((stamp, rowid, topic, data))
+        except sqlite3.DatabaseError:
+            pass  # the first unreadable page: the rows before it are kept
+        rows.sort()
+        self.recovered = rows
+        for _, _, topic, _ in rows:
+            self.counts[topic] = self.counts.get(topic, 0) + 1
+        span = (rows[-1][0] - rows[0][0]) * 1e-9 if rows else 0.0
+        warnings.warn(
+            f"{self.db}: truncated or damaged sqlite database ({problem}); recovered "
+            f"{len(rows)} messages ({span:.1f} s of log) up to the first unreadable page; "
+            "the estimate uses them",
+            DamagedLogWarning,
+            stacklevel=2,
+        )
+
+    def rows(self, names: Collection[str]) -> Iterator[_Row]:
+        """Messages of the topics ``names``, in time order."""
+        ids = [tid for tid, (name, _, _) in self.topics.items() if name in names]
+        if not ids:
+            return
+        if self.recovered is not None:
+            wanted = set(ids)
+            for stamp, rowid, tid, data in self.recovered:
+                if tid in wanted:
+                    yield stamp, self.index, rowid, self.topics[tid][0], data
+            return
+        marks = ", ".join("?" * len(ids))
+        query = (
+            "SELECT timestamp, rowid, topic_id, data FROM messages "  # noqa: S608 - only ?s
+            f"WHERE topic_id IN ({marks}) ORDER BY timestamp, rowid"
+        )
+        try:
+            for stamp, rowid, tid, data in self.connection.execute(query, ids):
+                if not isinstance(data, bytes):
+                    raise LogFormatError(f"{self.db}: message row {rowid} has no data blob")
+                yield int(stamp), self.index, int(rowid), self.topics[tid][0], data
+        except sqlite3.DatabaseError as err:
+            raise LogFormatError(
+                f"{self.db}: damaged sqlite database, reading its messages failed ({err})"
+            ) from err
+
+
+def _whole_pages(db: Path, target: Path) -> None:
+    """Copy the whole pages of ``db`` to ``target`` (a cut last page is left out)."""
+    with db.open("rb") as source, target.open("wb") as out:
+        head = source.read(_HEADER)
+        page = _page_size(head)
+        source.seek(0)
+        left = db.stat().st_size // page * page
+        while left > 0:
+            block = source.read(min(left, 1 << 20))
+            if not block:
+                break
+            out.write(block)
+            left -= len(block)
+
+
+@dataclass(frozen=True)
+class SqliteConnection:
+    """One topic of a sqlite bag, shaped like the rosbags connection the readers use.
+
+    Attributes:
+        topic: Topic name.
+        msgtype: Message type, ``pkg/msg/Type``.
+        msgcount: Messages on it, over all files.
+        serialization_format: ``cdr`` for ROS 2.
+    """
+
+    topic: str
+    msgtype: str
+    msgcount: int
+    serialization_format: str
+
+
+class SqliteBag:
+    """The topics and time-ordered messages of a ROS 2 sqlite3 bag (one or more files)."""
+
+    def __init__(self, path: Path, storages: list[_Storage], *, compressed: bool) -> None:
+        """Merge the topics of the opened ``storages`` of bag ``path``."""
+        self.path, self._storages, self._compressed = path, storages, compressed
+        merged: dict[str, SqliteConnection] = {}
+        for storage in storages:
+            for tid, (name, msgtype, fmt) in storage.topics.items():
+                old = merged.get(name)
+                count = storage.counts.get(tid, 0) + (old.msgcount if old else 0)
+                merged[name] = SqliteConnection(name, msgtype, count, fmt)
+        self.connections = list(merged.values())
+
+    def messages(
+        self, connections: Collection[SqliteConnection] = ()
+    ) -> Iterator[tuple[SqliteConnection, int, bytes]]:
+        """``(connection, log time ns, CDR bytes)`` in time order (all topics when empty).
+
+        Raises:
+            LogFormatError: A database read fails, or a wanted topic is not CDR.
+        """
+        chosen = connections or self.connections
+        for c in chosen:
+            if c.serialization_format != "cdr":
+                raise LogFormatError(
+                    f"{self.path}: topic {c.topic}: serialization format "
+                    f"{c.serialization_format!r} is not supported (cdr)"
+                )
+        by_name = {c.topic: c for c in self.connections}
+        names = {c.topic for c in chosen}
+        streams = [storage.rows(names) for storage in self._storages]
+        for stamp, _, _, topic, data in heapq.merge(*streams):
+            yield by_name[topic], stamp, self._decompress(data)
+
+    def _decompress(self, data: bytes) -> bytes:
+        if not self._compressed:
+            return data
+        zstd: Any
+        try:
+            zstd = importlib.import_module("compression.zstd")
+        except ImportError:  # Python < 3.14: rosbags depends on backports.zstd
+            zstd = importlib.import_module("backports.zstd")
+        try:
+            return bytes(zstd.decompress(data))
+        except zstd.ZstdError as err:
+            raise LogFormatError(f"{self.path}: cannot decompress a message ({err})") from err
+
+
+@contextmanager
+def open_sqlite_bag(
+    path: Path, storage: BagStorage, *, strict: bool = False
+) -> Iterator[SqliteBag]:
+    """Open the sqlite3 files of bag ``path`` read-only (temporary copies when needed).
+
+    Raises:
+        LogFormatError: A file that is not a ROS 2 sqlite database, or one truncated or
+            damaged beyond its topics table; with ``strict``, any truncated or damaged file.
+    """
+    with ExitStack() as stack:
+        scratch = Path(tempfile.mkdtemp(prefix="calib-sqlite-"))
+        stack.callback(shutil.rmtree, scratch, ignore_errors=True)
+        storages: list[_Storage] = []
+        for index, db in enumerate(storage.files):
+            opened = _Storage(index, db, scratch, strict=strict)
+            stack.callback(opened.connection.close)
+            storages.append(opened)
+        if any(s.recovered is None and ros2_wal_files(s.db) for s in storages):
+            warnings.warn(
+                f"{path}: the sqlite bag had rows in its -wal file; read them from a temporary "
+                "copy (the bag itself is untouched)",
+                UnknownColumnWarning,
+                stacklevel=3,
+            )
+        yield SqliteBag(path, storages, compressed=storage.compression == "message")
