@@ -208,12 +208,16 @@ class _Storage:
             self.connection.execute("PRAGMA writable_schema=ON")  # trust the file's size
         self.topics = self._topics()
         if problem is None:
-            try:
+            try:  # every table page (row counts) and, stepped in C, the time order read
                 self.counts = dict(
                     self.connection.execute(
                         "SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"
                     ).fetchall()
                 )
+                self.connection.execute(
+                    "SELECT timestamp FROM messages ORDER BY timestamp, rowid LIMIT 1 OFFSET ?",
+                    (2**62,),
+                ).fetchall()
             except sqlite3.DatabaseError as err:
                 problem = f"reading its messages failed: {err}"
         if problem is not None:
