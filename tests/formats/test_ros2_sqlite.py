@@ -108,7 +108,8 @@ def test_odd_characters_in_folder_and_file_names(tmp_path, ros2_store, name):
     shutil.copy(next(folder.glob("*.db3")), bare)
     np.testing.assert_array_equal(read_log(bare).ticks, expected_ticks())
     assert _digest(folder) == before
-    assert not list(tmp_path.glob("*-shm")) and not list(folder.glob("*-shm"))
+    assert not list(tmp_path.glob("*-shm"))
+    assert not list(folder.glob("*-shm"))
 
 
 def _set_files(meta: Path, names: list[str], source: Path | None = None) -> None:
@@ -139,7 +140,7 @@ def test_metadata_naming_files_outside_the_bag_is_refused(tmp_path, ros2_store, 
 def test_metadata_naming_a_missing_file(tmp_path, ros2_store):
     bag = write_ros2(tmp_path / "bag", ros2_store)
     _metadata_naming(bag, "gone.db3")
-    with pytest.raises(LogFormatError, match="'gone.db3' is missing"):
+    with pytest.raises(LogFormatError, match=r"'gone\.db3' is missing"):
         read_log(bag)
 
 
@@ -196,7 +197,7 @@ def test_real_talker_bag_under_an_odd_path(tmp_path, ros2_store):
         ]
     assert counts == {"/topic": 10, "/rosout": 10, "/parameter_events": 0}
     assert texts == [f"Hello, world! {i}" for i in range(10)]
-    with pytest.raises(LogFormatError, match="no messages|JointState"):
+    with pytest.raises(LogFormatError, match="found 0 sensor_msgs/JointState topics"):
         read_log(bag)  # no wheel topics: refused, but read
 
 
