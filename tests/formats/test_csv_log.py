@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 import pytest
 
 from formats.csv_log import read_csv_log, unwrap_counts, write_csv_log
-from formats.errors import LogFormatError, UnknownColumnWarning
+from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
 from formats.robot import Robot
 from formats.run import RunLog, SonarChannel
 
@@ -169,3 +171,62 @@ def test_more_invalid_inputs(tmp_path, text, expected):
         read_csv_log(path)
     assert expected in str(info.value)
     assert "\n" not in str(info.value)
+
+
+# --- stray quotes and logs cut mid-row ----------------------------------------------------
+
+ROWS = [f"{i * 0.01!r},{i * 20},{i * 21}" for i in range(6)]
+
+
+def _csv(rows, end="\n"):
+    return "t,ticks_left,ticks_right\n" + "\n".join(rows) + end
+
+
+@pytest.mark.parametrize("big", [False, True])
+def test_a_stray_quote_names_file_and_row(tmp_path, big):
+    rows = [f"{i * 0.01!r},{i},{i}" for i in range(20_000 if big else 6)]
+    rows[3] = '0.03,"3,3'  # row 5 of the file (the header is row 1)
+    path = _write(tmp_path, _csv(rows))
+    with pytest.raises(LogFormatError) as info:
+        read_csv_log(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: row 5: ")
+    assert "quote" in message
+    assert "\n" not in message
+
+
+def test_a_quote_in_the_header_that_never_closes(tmp_path):
+    path = _write(tmp_path, 't,"ticks_left,ticks_right\n0,0,0\n')
+    with pytest.raises(LogFormatError, match=r"row 1 \(header\): a quote"):
+        read_csv_log(path)
+
+
+def test_quoted_cells_that_close_are_fine(tmp_path):
+    path = _write(tmp_path, _csv(['"0.0",0,0', '0.01,"20",21']))
+    np.testing.assert_array_equal(read_csv_log(path).ticks, [[0, 0], [20, 21]])
+
+
+@pytest.mark.parametrize("partial", ["0.06,120", "0.06", "0.0"])
+def test_a_row_cut_short_at_the_end_is_dropped_with_a_warning(tmp_path, partial):
+    path = _write(tmp_path, _csv([*ROWS, partial], end=""))
+    with pytest.warns(DamagedLogWarning, match=r"row 8: the last row is cut short.*dropped"):
+        run = read_csv_log(path)
+    np.testing.assert_array_equal(
+        run.ticks, np.column_stack([np.arange(6) * 20, np.arange(6) * 21])
+    )
+    assert run.metadata.sha256 == hashlib.sha256(path.read_bytes()).hexdigest()
+    with pytest.raises(LogFormatError, match=r"row 8: the last row is cut short") as info:
+        read_csv_log(path, strict=True)
+    assert str(path) in str(info.value)
+
+
+def test_a_complete_last_row_without_a_line_end_is_kept(tmp_path, recwarn):
+    path = _write(tmp_path, _csv(ROWS, end=""))
+    assert read_csv_log(path, strict=True).ticks.shape == (6, 2)
+    assert not recwarn.list
+
+
+def test_a_short_row_with_a_line_end_is_still_an_error(tmp_path):
+    path = _write(tmp_path, _csv([*ROWS, "0.06,120"]))
+    with pytest.raises(LogFormatError, match="row 8, column 'ticks_right'"):
+        read_csv_log(path)
