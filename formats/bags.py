@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import hashlib
+import re
 import shutil
 import sqlite3
 import tempfile
@@ -223,14 +224,24 @@ def write_ros1(path: Path, run: RunLog, robot: Robot, compression: str | None = 
 
 
 def write_ros2(path: Path, run: RunLog, robot: Robot, storage: str = "sqlite3") -> None:
-    """Write ``run`` as a ROS 2 bag folder (atomically) with ``sqlite3`` or ``mcap`` storage."""
+    """Write ``run`` as a ROS 2 bag folder (atomically) with ``sqlite3`` or ``mcap`` storage.
+
+    rosbags opens a new sqlite database through a ``file:`` URI built from the raw path, so a
+    path with ``%``, ``#`` or ``?`` would write elsewhere: sqlite3 bags are written in a
+    temporary folder of the system and moved into place (``%#?`` in the storage file's name
+    become ``_``).
+    """
     from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: PLC0415
 
     store = _typestore(2)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-    with atomic_output(path) as target, Writer(target, version=9, storage_plugin=plugin) as writer:
-        connections: dict[str, Any] = {}
-        for stamp, _, topic, msgtype, message in ros_events(run, robot, store.types):
-            if topic not in connections:
-                connections[topic] = writer.add_connection(topic, msgtype, typestore=store)
-            writer.write(connections[topic], stamp, store.serialize_cdr(message, msgtype))
+    with atomic_output(path) as target, tempfile.TemporaryDirectory(prefix="calib-") as tmp:
+        work = Path(tmp) / re.sub(r"[%#?]", "_", path.name) if storage != "mcap" else target
+        with Writer(work, version=9, storage_plugin=plugin) as writer:
+            connections: dict[str, Any] = {}
+            for stamp, _, topic, msgtype, message in ros_events(run, robot, store.types):
+                if topic not in connections:
+                    connections[topic] = writer.add_connection(topic, msgtype, typestore=store)
+                writer.write(connections[topic], stamp, store.serialize_cdr(message, msgtype))
+        if work != target:
+            shutil.copytree(work, target)

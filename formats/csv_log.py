@@ -142,10 +142,13 @@ def _check_layout(raw: bytes, path: Path, *, strict: bool) -> bytes:
                 raise LogFormatError(
                     f"{path}: row {number}: {len(row)} cells but the header names {len(names)}"
                 )
-    except csv.Error as err:
-        raise LogFormatError(
-            f"{path}: row {number + 1}: unreadable row ({err}; a quote that never closes?)"
-        ) from err
+    except csv.Error as err:  # a cell beyond the csv module's field size limit
+        what = (
+            "a quote opens a field that does not close on its line"
+            if rows.line_num > number + 1
+            else "unreadable row"
+        )
+        raise LogFormatError(f"{path}: row {number + 1}: {what} ({err})") from err
     if number > 1 and not raw.endswith((b"\n", b"\r")) and len(row) < len(names):
         what = (
             f"{path}: row {number}: the last row is cut short ({len(row)} of {len(names)} "

@@ -230,3 +230,10 @@ def test_a_short_row_with_a_line_end_is_still_an_error(tmp_path):
     path = _write(tmp_path, _csv([*ROWS, "0.06,120"]))
     with pytest.raises(LogFormatError, match="row 8, column 'ticks_right'"):
         read_csv_log(path)
+
+
+def test_a_huge_cell_on_one_line(tmp_path):
+    path = _write(tmp_path, _csv([*ROWS[:2], "0.02,1," + "9" * 200_000, *ROWS[3:]]))
+    with pytest.raises(LogFormatError, match="row 4: unreadable row") as info:
+        read_csv_log(path)
+    assert "quote" not in str(info.value)

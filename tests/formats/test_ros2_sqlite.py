@@ -374,3 +374,18 @@ def test_sqlite_database_that_is_not_a_bag(tmp_path):
     con.close()
     with pytest.raises(LogFormatError, match="not a ROS 2 sqlite bag"):
         read_log(db)
+
+
+@pytest.mark.parametrize("name", ["out%41", "out#1", "out?x"])
+def test_our_writer_under_an_odd_name_writes_there_and_nowhere_else(tmp_path, ros2_store, name):
+    from formats.bags import write_ros2 as write_ours
+    from formats.robot import Robot
+
+    run = read_log(write_ros2(tmp_path / "src", ros2_store))
+    out = tmp_path / "out dir"
+    out.mkdir()
+    write_ours(out / name, run, Robot())
+    assert [p.name for p in out.iterdir()] == [name]
+    storage = bag_storage(out / name)
+    assert [f.parent for f in storage.files] == [out / name]
+    np.testing.assert_array_equal(read_log(out / name).ticks, run.ticks)
