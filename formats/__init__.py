@@ -19,6 +19,7 @@ from formats.csv_log import (
     write_csv_log,
 )
 from formats.errors import (
+    DamagedLogWarning,
     ExportError,
     FormatError,
     GainFileError,
@@ -84,6 +85,7 @@ __all__ = [
     "WRITERS",
     "AdaptationParams",
     "CrossCouplingParams",
+    "DamagedLogWarning",
     "DriveParams",
     "ExportError",
     "FormatError",
