@@ -7,7 +7,9 @@
 - ``metadata.yaml`` naming a storage file outside the bag folder (``..`` or an absolute path)
   is refused; split bags are read in time order across their files.
 - A database whose ``-wal`` file holds rows is copied with its WAL to a temporary folder and
-  read there, WAL rows included (rosbags would silently skip them).
+  read there, WAL rows included (rosbags would silently skip them); one with a hot
+  ``-journal`` (a recorder stopped inside a write) is copied with it and rolled back there
+  (a :class:`~formats.errors.DamagedLogWarning`; ``strict`` refuses it).
 - A truncated or damaged database (shorter than its header says, cut mid-page, or a table
   read fails): a temporary copy of its whole pages is read in row order up to the first
   unreadable page, with a :class:`~formats.errors.DamagedLogWarning` saying how much was
@@ -135,6 +137,20 @@ def ros2_wal_files(path: Path) -> list[Path]:
     return [w for w in wals if w.is_file() and w.stat().st_size > 0]
 
 
+_HOT_JOURNAL = bytes.fromhex("d9d505f920a163d7")  # a rollback journal still to be played
+
+
+def _side_files(db: Path) -> list[Path]:
+    """Non-empty ``-wal`` (rows not yet checkpointed) or hot ``-journal`` files of ``db``."""
+    sides = ros2_wal_files(db)
+    journal = db.with_name(db.name + "-journal")
+    if journal.is_file():
+        with journal.open("rb") as stream:
+            if stream.read(len(_HOT_JOURNAL)) == _HOT_JOURNAL:
+                sides.append(journal)
+    return sides
+
+
 def _connect(db: Path, query: str) -> sqlite3.Connection:
     """Open ``db`` through a URI whose path is percent-quoted (``%``, ``#``, ``?`` stay text)."""
     return sqlite3.connect(f"file:{quote(str(db.absolute()))}?{query}", uri=True)
@@ -186,12 +202,19 @@ class _Storage:
         self.counts: dict[int, int] = {}
         problem = _header_problem(db)
         source, query = db, "mode=ro&immutable=1"
-        if problem is None and ros2_wal_files(db):
+        self.side = _side_files(db)
+        if strict and any(side.name.endswith("-journal") for side in self.side):
+            raise LogFormatError(
+                f"{db}: damaged sqlite database (a hot -journal: its recorder stopped inside "
+                "a write); refused (strict)"
+            )
+        if problem is None and self.side:
             source = scratch / f"{index}" / db.name
             source.parent.mkdir()
             shutil.copyfile(db, source)
-            shutil.copyfile(db.with_name(db.name + "-wal"), source.with_name(db.name + "-wal"))
-            query = "mode=rw"  # the copy: sqlite reads the WAL (and may write its -shm there)
+            for side in self.side:
+                shutil.copyfile(side, source.with_name(side.name))
+            query = "mode=rw"  # the copy: sqlite reads the WAL or rolls the journal back
         elif problem is not None:
             source = scratch / f"{index}" / db.name
             source.parent.mkdir()
@@ -403,11 +426,22 @@ def open_sqlite_bag(
             opened = _Storage(index, db, scratch, strict=strict)
             stack.callback(opened.connection.close)
             storages.append(opened)
-        if any(s.recovered is None and ros2_wal_files(s.db) for s in storages):
+        sides = {
+            side.name[len(s.db.name) :] for s in storages if s.recovered is None for side in s.side
+        }
+        if "-wal" in sides:
             warnings.warn(
                 f"{path}: the sqlite bag had rows in its -wal file; read them from a temporary "
                 "copy (the bag itself is untouched)",
                 UnknownColumnWarning,
+                stacklevel=3,
+            )
+        if "-journal" in sides:
+            warnings.warn(
+                f"{path}: the sqlite bag has a -journal file (its recorder stopped inside a "
+                "write); read its last complete state from a rolled-back temporary copy (the "
+                "bag itself is untouched)",
+                DamagedLogWarning,
                 stacklevel=3,
             )
         yield SqliteBag(path, storages, compressed=storage.compression == "message")

@@ -235,6 +235,31 @@ def test_wal_rows_under_an_odd_path_are_read_and_the_bag_untouched(tmp_path, ros
     assert _digest(bag) == before
 
 
+def test_hot_journal_of_an_interrupted_write_is_rolled_back_in_a_copy(tmp_path, ros2_store):
+    bag = write_ros2(tmp_path / "src", ros2_store)
+    con = sqlite3.connect(next(bag.glob("*.db3")), isolation_level=None)
+    con.execute("PRAGMA journal_mode=DELETE")
+    con.execute("PRAGMA cache_size=1")  # uncommitted pages spill into the database file
+    con.execute("BEGIN")
+    con.executemany(
+        "INSERT INTO messages (topic_id, timestamp, data) VALUES (1, ?, ?)",
+        [(k, bytes(3000)) for k in range(300)],
+    )
+    snapshot = tmp_path / "crash #1"
+    shutil.copytree(bag, snapshot)  # what a crash inside the write leaves on disk
+    con.execute("ROLLBACK")
+    con.close()
+    journal = next(snapshot.glob("*-journal"))
+    assert journal.stat().st_size > 0
+    before = _digest(snapshot)
+    with pytest.warns(DamagedLogWarning, match="-journal"):
+        run = read_log(snapshot)
+    np.testing.assert_array_equal(run.ticks, expected_ticks())  # the last committed state
+    assert _digest(snapshot) == before
+    with pytest.raises(LogFormatError, match="hot -journal"):
+        read_log(snapshot, strict=True)
+
+
 # --- truncated and damaged files -------------------------------------------------------------
 
 N_LONG = 3000
