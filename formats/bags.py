@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from formats.errors import LogFormatError, UnknownColumnWarning
-from formats.ros2_sqlite import bag_storage, open_sqlite_bag, ros2_wal_files
+from formats.ros2_sqlite import open_sqlite_bag, ros2_wal_files
+from formats.ros2_storage import bag_storage
 from formats.ros_common import RunAccumulator, TopicInfo, normalize_type, resolve_topics
 from formats.ros_write import atomic_output, ros_events
 

@@ -14,7 +14,8 @@ import numpy as np
 from formats.bags import checkpointed
 from formats.errors import FormatError
 from formats.registry import detect_format, read_log
-from formats.ros2_sqlite import bag_storage, open_sqlite_bag, ros2_wal_files
+from formats.ros2_sqlite import open_sqlite_bag, ros2_wal_files
+from formats.ros2_storage import bag_storage
 from formats.run import IntArray
 
 if TYPE_CHECKING:

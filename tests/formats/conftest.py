@@ -167,3 +167,14 @@ def write_one_message_mcap(path: Path, topic: str, schema_name: str, definition:
         writer.add_message(channel, 1, bytes(20), 1)
         writer.finish()
     return path
+
+
+def set_storage_files(meta: Path, names: list[str], source: Path | None = None) -> None:
+    """Write ``meta`` as ``source``'s metadata (default: itself) naming storage ``names``."""
+    from ruamel.yaml import YAML
+
+    yaml = YAML(typ="safe")
+    document = yaml.load((source or meta).read_text())
+    document["rosbag2_bagfile_information"]["relative_file_paths"] = names
+    with meta.open("w") as stream:
+        yaml.dump(document, stream)

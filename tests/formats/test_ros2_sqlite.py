@@ -19,8 +19,16 @@ import pytest
 from formats.bags import read_ros2, sha256_of
 from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
 from formats.registry import read_log
-from formats.ros2_sqlite import bag_storage, open_sqlite_bag
-from tests.formats.conftest import COUNTS_PER_REV, T0, expected_ticks, messages, write_ros2
+from formats.ros2_sqlite import open_sqlite_bag
+from formats.ros2_storage import bag_storage
+from tests.formats.conftest import (
+    COUNTS_PER_REV,
+    T0,
+    expected_ticks,
+    messages,
+    set_storage_files,
+    write_ros2,
+)
 
 REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
 needs_realbags = pytest.mark.skipif(not REALBAGS.is_dir(), reason="../shared/realbags absent")
@@ -112,38 +120,6 @@ def test_odd_characters_in_folder_and_file_names(tmp_path, ros2_store, name):
     assert not list(folder.glob("*-shm"))
 
 
-def _set_files(meta: Path, names: list[str], source: Path | None = None) -> None:
-    """Write ``meta`` as ``source``'s metadata (default: itself) naming storage ``names``."""
-    from ruamel.yaml import YAML
-
-    yaml = YAML(typ="safe")
-    document = yaml.load((source or meta).read_text())
-    document["rosbag2_bagfile_information"]["relative_file_paths"] = names
-    with meta.open("w") as stream:
-        yaml.dump(document, stream)
-
-
-def _metadata_naming(bag: Path, entry: str) -> None:
-    _set_files(bag / "metadata.yaml", [entry])
-
-
-@pytest.mark.parametrize("entry", ["../outside.db3", "/tmp/outside.db3", "sub/../../x.db3"])
-def test_metadata_naming_files_outside_the_bag_is_refused(tmp_path, ros2_store, entry):
-    bag = write_ros2(tmp_path / "bag", ros2_store)
-    shutil.copy(next(bag.glob("*.db3")), tmp_path / "outside.db3")
-    _metadata_naming(bag, entry)
-    with pytest.raises(LogFormatError, match="outside the bag folder") as info:
-        read_log(bag)
-    assert str(bag / "metadata.yaml") in str(info.value)
-
-
-def test_metadata_naming_a_missing_file(tmp_path, ros2_store):
-    bag = write_ros2(tmp_path / "bag", ros2_store)
-    _metadata_naming(bag, "gone.db3")
-    with pytest.raises(LogFormatError, match=r"'gone\.db3' is missing"):
-        read_log(bag)
-
-
 def test_split_bag_written_by_hand_reads_as_one_run(tmp_path, ros2_store):
     events = messages(ros2_store)
     half = len(events) // 2
@@ -153,7 +129,9 @@ def test_split_bag_written_by_hand_reads_as_one_run(tmp_path, ros2_store):
     bag.mkdir()
     shutil.copy(next(first.glob("*.db3")), bag / "split_0.db3")
     shutil.copy(next(second.glob("*.db3")), bag / "split_1.db3")
-    _set_files(bag / "metadata.yaml", ["split_0.db3", "split_1.db3"], first / "metadata.yaml")
+    set_storage_files(
+        bag / "metadata.yaml", ["split_0.db3", "split_1.db3"], first / "metadata.yaml"
+    )
     storage = bag_storage(bag)
     assert [f.name for f in storage.files] == ["split_0.db3", "split_1.db3"]
     run = read_log(bag)

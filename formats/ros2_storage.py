@@ -1,0 +1,101 @@
+"""Where a ROS 2 bag's messages are: storage kind and files, from ``metadata.yaml``.
+
+A ``metadata.yaml`` naming a storage file outside the bag folder (``..`` or an absolute path)
+or a missing one is refused. Without ``metadata.yaml`` a folder's ``*.db3`` (else ``*.mcap``)
+files are its storage, in name order; a bare file is sqlite3 when its bytes say so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path, PurePath
+from typing import Any
+
+from formats.errors import LogFormatError
+
+__all__ = ["SQLITE_MAGIC", "BagStorage", "bag_storage"]
+
+SQLITE_MAGIC = b"SQLite format 3\x00"
+
+
+@dataclass(frozen=True)
+class BagStorage:
+    """Where a ROS 2 bag's messages are.
+
+    Attributes:
+        storage: ``sqlite3`` or ``mcap``.
+        files: The storage files, in bag order.
+        compression: ``metadata.yaml`` compression mode (``""``, ``message`` or ``file``).
+    """
+
+    storage: str
+    files: tuple[Path, ...]
+    compression: str = ""
+
+
+def _is_sqlite(path: Path) -> bool:
+    try:
+        with path.open("rb") as stream:
+            return stream.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
+    except OSError:
+        return False
+
+
+def _metadata(bag: Path) -> dict[str, Any]:
+    from ruamel.yaml import YAML  # noqa: PLC0415
+    from ruamel.yaml.error import YAMLError  # noqa: PLC0415
+
+    meta = bag / "metadata.yaml"
+    try:
+        document = YAML(typ="safe").load(meta.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, YAMLError) as err:
+        raise LogFormatError(f"{meta}: cannot read bag metadata ({err})") from err
+    info = document.get("rosbag2_bagfile_information") if isinstance(document, dict) else None
+    if not isinstance(info, dict):
+        raise LogFormatError(f"{meta}: no rosbag2_bagfile_information mapping")
+    return info
+
+
+def _inside(bag: Path, name: object) -> Path:
+    """A ``relative_file_paths`` entry as a file of the bag folder (refused outside it)."""
+    meta = bag / "metadata.yaml"
+    if not isinstance(name, str) or not name:
+        raise LogFormatError(f"{meta}: relative_file_paths entry {name!r} is not a file name")
+    relative = PurePath(name)
+    if relative.is_absolute() or ".." in relative.parts:
+        raise LogFormatError(
+            f"{meta}: relative_file_paths names {name!r}, outside the bag folder; storage "
+            "files must lie in the bag folder"
+        )
+    if len(relative.parts) > 1 and relative.parts[0] == bag.name:
+        relative = PurePath(*relative.parts[1:])  # early rosbag2 wrote "bag/bag_0.db3"
+    file = bag / relative
+    if not file.is_file():
+        raise LogFormatError(f"{meta}: storage file {name!r} is missing from the bag folder")
+    return file
+
+
+def bag_storage(path: Path) -> BagStorage:
+    """Storage kind and files of a ROS 2 bag folder or bare storage file.
+
+    Raises:
+        LogFormatError: Unreadable ``metadata.yaml``, or one naming missing storage files or
+            files outside the bag folder.
+    """
+    if not path.is_dir():
+        return BagStorage("sqlite3" if _is_sqlite(path) else "mcap", (path,))
+    if (path / "metadata.yaml").is_file():
+        info = _metadata(path)
+        names = info.get("relative_file_paths") or []
+        if not isinstance(names, list):
+            raise LogFormatError(f"{path / 'metadata.yaml'}: relative_file_paths is not a list")
+        files = tuple(_inside(path, name) for name in names)
+        storage = str(info.get("storage_identifier") or "")
+        if not storage:
+            storage = "sqlite3" if files and all(_is_sqlite(f) for f in files) else "mcap"
+        mode = str(info.get("compression_mode") or "").lower()
+        return BagStorage(storage, files, "" if mode == "none" else mode)
+    dbs = sorted(path.glob("*.db3"))
+    if dbs:
+        return BagStorage("sqlite3", tuple(dbs))
+    return BagStorage("mcap", tuple(sorted(path.glob("*.mcap"))))
