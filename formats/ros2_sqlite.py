@@ -1,4 +1,4 @@
-"""ROS 2 bags: storage files from ``metadata.yaml``, and sqlite3 storage read with ``sqlite3``.
+"""ROS 2 sqlite3 storage read with Python's sqlite3, not through rosbags' sqlite reader.
 
 - Paths are paths: rosbags opens a database through a ``file:`` URI built from the raw path,
   so ``%41`` in a name reads another file and ``#`` or ``?`` cut it short. Here each database
