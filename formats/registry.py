@@ -98,6 +98,9 @@ def _not_csv(head: bytes) -> str | None:
     try:  # a multi-byte character cut at the end of the head is fine
         text = codecs.getincrementaldecoder("utf-8-sig")().decode(head, final=False)
     except UnicodeDecodeError:
+        plain = sum(1 for b in head if 32 <= b < 127 or b in b"\t\n\r")
+        if plain >= 0.95 * len(head):
+            return "text that is not UTF-8 (save it as UTF-8)"
         return "binary data"
     if any(c in _CONTROL for c in text):
         return "binary data"

@@ -68,6 +68,14 @@ def test_utf8_text_with_control_bytes_is_binary(tmp_path):
     _refused(path, "binary data")
 
 
+def test_latin1_csv_is_text_that_is_not_utf8(tmp_path):
+    path = tmp_path / "x.csv"
+    path.write_bytes(
+        ("t,ticks_left,ticks_right,température\n" + "0,0,0,1\n" * 20).encode("latin-1")
+    )
+    _refused(path, "text that is not UTF-8")
+
+
 def test_text_without_a_header_line(tmp_path):
     path = tmp_path / "notes.csv"
     path.write_text("Some notes about the run\nno columns here\n")
