@@ -3,14 +3,14 @@
 - ROS 1: :mod:`formats.ros1_scan` reads any name, bz2/lz4 chunks, and the intact prefix of a
   truncated bag, with bounded memory.
 - ROS 2: a bag folder with ``metadata.yaml``, or a bare ``.db3``/``.mcap`` storage file.
-- A sqlite3 bag whose ``-wal`` file holds rows: rosbags opens the database immutable and would
-  silently skip them, so the database and its WAL are copied to a temporary folder and
-  checkpointed there; the user's files are never touched.
+  sqlite3 storage is read by :mod:`formats.ros2_sqlite` (paths with ``%``, ``#``, ``?``,
+  WAL rows, truncated or damaged files); mcap storage through rosbags.
 """
 
 from __future__ import annotations
 
 import hashlib
+import re
 import shutil
 import sqlite3
 import tempfile
@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 from formats.errors import LogFormatError, UnknownColumnWarning
 from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
+from formats.ros2_sqlite import open_sqlite_bag, ros2_wal_files
+from formats.ros2_storage import bag_storage
 from formats.ros_common import RunAccumulator, TopicInfo, normalize_type, resolve_topics
 from formats.ros_write import atomic_output, ros_events
 
@@ -150,13 +152,6 @@ def read_ros1(
         raise LogFormatError(f"{path}: cannot read ROS 1 bag ({err})") from err
 
 
-def ros2_wal_files(path: Path) -> list[Path]:
-    """Non-empty ``-wal`` files of a ROS 2 sqlite bag (folder or ``.db3`` file)."""
-    dbs = sorted(path.glob("*.db3")) if path.is_dir() else [path]
-    wals = [db.with_name(db.name + "-wal") for db in dbs]
-    return [w for w in wals if w.is_file() and w.stat().st_size > 0]
-
-
 @contextmanager
 def checkpointed(path: Path) -> Iterator[Path]:
     """The bag itself, or a checkpointed temporary copy when it has WAL rows."""
@@ -190,20 +185,34 @@ def checkpointed(path: Path) -> Iterator[Path]:
         shutil.rmtree(scratch, ignore_errors=True)
 
 
-def read_ros2(path: Path, robot: Robot | None = None, progress: Progress | None = None) -> RunLog:
+def read_ros2(
+    path: Path,
+    robot: Robot | None = None,
+    progress: Progress | None = None,
+    *,
+    strict: bool = False,
+) -> RunLog:
     """Read a ROS 2 bag folder, or a bare ``.db3`` or ``.mcap`` storage file.
 
-    Raises:
-        LogFormatError: Unreadable bag, or a mapping problem.
-    """
-    from rosbags.rosbag2 import Reader  # noqa: PLC0415
+    A truncated or damaged sqlite3 file is read up to its first unreadable page, with a
+    :class:`~formats.errors.DamagedLogWarning`; with ``strict`` it is refused.
 
+    Raises:
+        LogFormatError: Unreadable bag, storage files outside the bag folder, a truncated or
+            damaged file with ``strict``, or a mapping problem.
+    """
     from formats.robot import Robot as RobotType  # noqa: PLC0415
 
     robot = robot or RobotType()
     store = _typestore(2)
+    storage = bag_storage(path)
     sha = sha256_of(path)
     try:
+        if storage.storage == "sqlite3" and storage.compression != "file":
+            with open_sqlite_bag(path, storage, strict=strict) as bag:
+                return _read(path, robot, bag, store.deserialize_cdr, "ros2", sha, progress)
+        from rosbags.rosbag2 import Reader  # noqa: PLC0415
+
         with checkpointed(path) as readable, Reader(readable) as reader:
             return _read(path, robot, reader, store.deserialize_cdr, "ros2", sha, progress)
     except LogFormatError:
@@ -230,14 +239,24 @@ def write_ros1(path: Path, run: RunLog, robot: Robot, compression: str | None = 
 
 
 def write_ros2(path: Path, run: RunLog, robot: Robot, storage: str = "sqlite3") -> None:
-    """Write ``run`` as a ROS 2 bag folder (atomically) with ``sqlite3`` or ``mcap`` storage."""
+    """Write ``run`` as a ROS 2 bag folder (atomically) with ``sqlite3`` or ``mcap`` storage.
+
+    rosbags opens a new sqlite database through a ``file:`` URI built from the raw path, so a
+    path with ``%``, ``#`` or ``?`` would write elsewhere: sqlite3 bags are written in a
+    temporary folder of the system and moved into place (``%#?`` in the storage file's name
+    become ``_``).
+    """
     from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: PLC0415
 
     store = _typestore(2)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-    with atomic_output(path) as target, Writer(target, version=9, storage_plugin=plugin) as writer:
-        connections: dict[str, Any] = {}
-        for stamp, _, topic, msgtype, message in ros_events(run, robot, store.types):
-            if topic not in connections:
-                connections[topic] = writer.add_connection(topic, msgtype, typestore=store)
-            writer.write(connections[topic], stamp, store.serialize_cdr(message, msgtype))
+    with atomic_output(path) as target, tempfile.TemporaryDirectory(prefix="calib-") as tmp:
+        work = Path(tmp) / re.sub(r"[%#?]", "_", path.name) if storage != "mcap" else target
+        with Writer(work, version=9, storage_plugin=plugin) as writer:
+            connections: dict[str, Any] = {}
+            for stamp, _, topic, msgtype, message in ros_events(run, robot, store.types):
+                if topic not in connections:
+                    connections[topic] = writer.add_connection(topic, msgtype, typestore=store)
+                writer.write(connections[topic], stamp, store.serialize_cdr(message, msgtype))
+        if work != target:
+            shutil.copytree(work, target)

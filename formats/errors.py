@@ -48,4 +48,4 @@ class UnknownColumnWarning(UserWarning):
 
 
 class DamagedLogWarning(UnknownColumnWarning):
-    """A log is truncated or damaged; what could be read intact was used."""
+    """A log is truncated or damaged; what could be read intact is used (``strict`` refuses)."""
