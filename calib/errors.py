@@ -14,6 +14,7 @@ class ExitCode(IntEnum):
     """Process exit codes of the ``calib`` command (documented in the README)."""
 
     OK = 0
+    INTERNAL = 1
     USAGE = 2
     INVALID_INPUT = 3
     NOT_CONVERGED = 4
@@ -36,4 +37,5 @@ class NotConvergedError(CalibError, RuntimeError):
 
 
 EXPECTED_ERRORS: tuple[type[Exception], ...] = (CalibError, ReplayError, FormatError)
-"""Errors the CLI reports as one line; anything else is a bug and keeps its traceback."""
+"""Errors the CLI reports as one line with their exit code; anything else is a bug, reported
+as one ``calib: internal error: ...`` line with exit code 1."""

@@ -10,9 +10,9 @@ from typing import Any
 
 from calib.errors import CalibError
 from calib.estimate import Estimate, estimate_gains
+from calib.loading import load_run
 from calib.robot_config import resolve_robot
 from formats.gains import GainFile, write_gains
-from formats.registry import read_log
 from formats.robot import Robot
 from formats.run import RunLog
 
@@ -31,6 +31,8 @@ class EstimateJob:
         output: Gain file to write, or None.
         force: Write the gain file even when not converged.
         progress: Called with (messages read, total) while reading a ROS or MCAP log.
+        checks: Run the plausibility checks (:mod:`calib.checks`) before estimating.
+        strict: Refuse a truncated or damaged log instead of estimating from its intact part.
     """
 
     log: Path
@@ -40,6 +42,8 @@ class EstimateJob:
     output: Path | None = None
     force: bool = False
     progress: Callable[[int, int], None] | None = None
+    checks: bool = True
+    strict: bool = False
 
 
 @dataclass(frozen=True)
@@ -166,7 +170,7 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
     ):
         raise CalibError(f"{job.output}: the gain file would overwrite the log itself")
     robot, robot_path = resolve_robot(job.log, job.robot_file)
-    run = read_log(job.log, robot, job.progress)
+    run = load_run(job.log, robot, job.progress, checks=job.checks, strict=job.strict)
     est = estimate_gains(run, robot, law=job.law, gamma=job.gamma)
     source, sha = job.log.name, run.metadata.sha256 or ""
     written = None

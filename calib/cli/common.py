@@ -22,8 +22,10 @@ __all__ = [
     "PROGRESS_MIN_BYTES",
     "GammaOpt",
     "LogArg",
+    "NoChecks",
     "Quiet",
     "RobotOpt",
+    "Strict",
     "VariantOpt",
     "Verbose",
     "log_command",
@@ -54,6 +56,20 @@ Quiet = Annotated[
 ]
 Verbose = Annotated[
     bool, typer.Option("--verbose", "-v", help="Details on stderr: what was read, timings.")
+]
+
+NoChecks = Annotated[
+    bool,
+    typer.Option(
+        "--no-checks",
+        help="Skip the plausibility checks of the log against the robot file (experts).",
+    ),
+]
+Strict = Annotated[
+    bool,
+    typer.Option(
+        "--strict", help="Refuse a truncated or damaged log instead of using its intact part."
+    ),
 ]
 
 PROGRESS_MIN_BYTES = 5_000_000

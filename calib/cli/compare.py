@@ -14,17 +14,19 @@ import typer
 from calib.cli.common import (
     GammaOpt,
     LogArg,
+    NoChecks,
     Quiet,
     RobotOpt,
+    Strict,
     VariantOpt,
     Verbose,
     log_command,
     save_figure,
 )
 from calib.comparing import compare_variants, inner_loop_comparison
+from calib.loading import load_run
 from calib.robot_config import resolve_robot
 from calib.variants import Variant, grid, parse_variant
-from formats.registry import read_log
 
 __all__ = ["compare"]
 
@@ -45,6 +47,8 @@ def compare(
         bool,
         typer.Option(help="Also identify the drives and compare conventional vs cross-coupling."),
     ] = False,
+    no_checks: NoChecks = False,
+    strict: Strict = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
@@ -59,7 +63,7 @@ def compare(
         if not variants:
             variants = [parse_variant(s) for s in DEFAULT_VARIANTS]
         description, _ = resolve_robot(log, robot)
-        run = read_log(log, description, progress)
+        run = load_run(log, description, progress, checks=not no_checks, strict=strict)
         replays, rows = compare_variants(run, description, variants)
         if plot is not None:
             from calib.plots import comparison_figure  # noqa: PLC0415 - lazy matplotlib

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from calib.cli.common import LogArg, Quiet, RobotOpt, Verbose, log_command
+from calib.cli.common import LogArg, NoChecks, Quiet, RobotOpt, Strict, Verbose, log_command
 from calib.errors import NotConvergedError
 from calib.job import EstimateJob, EstimateOutcome, run_estimate
 from replay.mrac import AdaptationLaw
@@ -41,6 +41,8 @@ def estimate(
     force: Annotated[
         bool, typer.Option(help="Write the gain file even when the estimate did not converge.")
     ] = False,
+    no_checks: NoChecks = False,
+    strict: Strict = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
@@ -55,6 +57,8 @@ def estimate(
                 output=output,
                 force=force,
                 progress=progress,
+                checks=not no_checks,
+                strict=strict,
             )
         )
     if as_json:

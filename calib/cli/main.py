@@ -15,6 +15,7 @@ from calib.cli import inspect as inspect_cmd
 from calib.cli import replay as replay_cmd
 from calib.cli import report as report_cmd
 from calib.cli import simulate as simulate_cmd
+from calib.errors import ExitCode
 
 __all__ = ["app", "main"]
 
@@ -33,9 +34,15 @@ class OneLineErrors(TyperGroup):
         except typer.Abort:
             sys.stderr.write("calib: aborted\n")
             sys.exit(1)
-        except Exception as err:
+        except Exception as err:  # noqa: BLE001 - the one boundary that maps every error
             if not (hasattr(err, "format_message") and hasattr(err, "exit_code")):
-                raise
+                # A bug, not a bad input: still one line, never a traceback.
+                detail = " ".join(str(err).split()) or "no message"
+                sys.stderr.write(
+                    f"calib: internal error: {type(err).__name__}: {detail} (please report "
+                    "it with the command and the log)\n"
+                )
+                sys.exit(int(ExitCode.INTERNAL))
             ctx = getattr(err, "ctx", None)
             if type(err).__name__ == "NoArgsIsHelpError" and ctx is not None:
                 sys.stdout.write(ctx.get_help() + "\n")

@@ -7,11 +7,20 @@ from typing import Annotated
 
 import typer
 
-from calib.cli.common import GammaOpt, LogArg, Quiet, RobotOpt, Verbose, log_command
+from calib.cli.common import (
+    GammaOpt,
+    LogArg,
+    NoChecks,
+    Quiet,
+    RobotOpt,
+    Strict,
+    Verbose,
+    log_command,
+)
+from calib.loading import load_run
 from calib.replaying import replay_variants
 from calib.robot_config import resolve_robot
 from calib.variants import Variant, grid, parse_variant
-from formats.registry import read_log
 
 __all__ = ["replay"]
 
@@ -28,6 +37,8 @@ def replay(
     ] = None,
     gamma: GammaOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON lines.")] = False,
+    no_checks: NoChecks = False,
+    strict: Strict = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
@@ -39,7 +50,11 @@ def replay(
         if not variants:
             variants = [Variant("robot")]
         description, _ = resolve_robot(log, robot)
-        results = replay_variants(read_log(log, description, progress), description, variants)
+        results = replay_variants(
+            load_run(log, description, progress, checks=not no_checks, strict=strict),
+            description,
+            variants,
+        )
     for r in results:
         s = r.summary()
         if as_json:

@@ -9,12 +9,21 @@ from typing import Annotated
 
 import typer
 
-from calib.cli.common import LogArg, Quiet, RobotOpt, Verbose, log_command, save_figure
+from calib.cli.common import (
+    LogArg,
+    NoChecks,
+    Quiet,
+    RobotOpt,
+    Strict,
+    Verbose,
+    log_command,
+    save_figure,
+)
+from calib.loading import load_run
 from calib.report import build_report
 from calib.robot_config import resolve_robot
 from formats.atomic import atomic_write, output_folder
 from formats.gains import read_gains
-from formats.registry import read_log
 
 __all__ = ["report"]
 
@@ -30,13 +39,15 @@ def report(
         typer.Option(help="Also write each page as PNG into this folder (created if missing)."),
     ] = None,
     robot: RobotOpt = None,
+    no_checks: NoChecks = False,
+    strict: Strict = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
     """Write a multi-page PDF report (and PNGs) of a calibration run."""
     with log_command(log, quiet, verbose, "report") as progress:
         description, _ = resolve_robot(log, robot)
-        run = read_log(log, description, progress)
+        run = load_run(log, description, progress, checks=not no_checks, strict=strict)
         built = build_report(run, description, read_gains(gains) if gains else None)
         from matplotlib.backends.backend_pdf import PdfPages  # noqa: PLC0415
 
