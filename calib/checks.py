@@ -177,6 +177,14 @@ def _wheels(run: RunLog, robot: Robot, lim: CheckLimits) -> str | None:
                 f"{names[1 - wheel]} wheel travels {moved[1 - wheel] * rim:.2f} m: a stuck "
                 "encoder or the wrong joint (wheels.left_joint / wheels.right_joint)"
             )
+    found = _against_commands(run, step, lim) if run.commands is not None else None
+    if found is not None:
+        return found
+    return _spin(run, robot, rim)
+
+
+def _spin(run: RunLog, robot: Robot, rim: float) -> str | None:
+    """Net wheel travels of opposite signs that no wall run has: an inverted encoder."""
     net = (run.ticks[-1] - run.ticks[0]).astype(np.float64) * rim
     spin = abs(net[1] - net[0]) / robot.wheelbase
     if net[0] * net[1] < 0 and abs(net.sum()) < 0.1 * abs(net[1] - net[0]) and spin > 2 * math.pi:
@@ -185,9 +193,13 @@ def _wheels(run: RunLog, robot: Robot, lim: CheckLimits) -> str | None:
             f"turned in place {spin / (2 * math.pi):.1f} times (left {net[0]:+.2f} m, right "
             f"{net[1]:+.2f} m): one encoder counts backwards (an inverted encoder or joint axis)"
         )
-    if run.commands is None:
-        return None
-    commands = run.commands[:-1]
+    return None
+
+
+def _against_commands(run: RunLog, step: FloatArray, lim: CheckLimits) -> str | None:
+    """A wheel that runs against its commands, or turns that mirror the commanded ones."""
+    names = ("left", "right")
+    commands = np.asarray(run.commands)[:-1]
     for wheel in (0, 1):
         moving = np.abs(commands[:, wheel]) > COMMAND_TEST.min_command
         agree = np.sign(step[moving, wheel]) * np.sign(commands[moving, wheel])
@@ -335,14 +347,15 @@ def _heading_sign(run: RunLog, robot: Robot, lim: CheckLimits) -> str | None:
         f"{_source(run)}: where {reference} {verb} the robot, the sonar heading turns the "
         "other way"
     )
-    if trend > 0:
-        return f"{shown}: the wall is on the other side than robot file key sonar.wall_side says"
     wheels = (
         ", or left and right wheels are swapped (wheels.left_joint / wheels.right_joint, or "
         "the CSV columns ticks_left / ticks_right)"
         if reference == "the encoders"
         else ""
     )
+    if trend > 0:
+        wall = "the wall is on the other side than robot file key sonar.wall_side says"
+        return f"{shown}: {wall}{wheels}"
     return (
         f"{shown}: the wall is on the other side than robot file key sonar.wall_side says, or "
         "front and rear sonars are swapped (sonar.front_topic / sonar.rear_topic, or the CSV "
@@ -365,8 +378,8 @@ def check_run(run: RunLog, robot: Robot, limits: CheckLimits | None = None) -> N
     lim = limits or CheckLimits()
     checks: tuple[Callable[[], str | None], ...] = (
         lambda: _geometry(robot, lim),
-        lambda: _jumps(run, robot, lim),
         lambda: _speed(run, robot, lim),
+        lambda: _jumps(run, robot, lim),
         lambda: _wheels(run, robot, lim),
         lambda: _reference(run, robot, lim),
         lambda: _stuck(run, lim),
