@@ -37,6 +37,8 @@ class EstimateLimits:
         max_contraction: Largest share of an initial gain error the law may still carry at
             the end of the run; above it the gain is "still drifting".
         min_valid_share: Smallest share of the sonar orientations that must pass the filter.
+        min_noise: Smallest orientation noise (rad) of a real sensor; below it the readings
+            are constant (stuck or synthetic) and no interval can be trusted.
         max_interval: Widest 95 % interval of ``c_right`` that counts as converged, as the
             larger of an absolute floor and a share of the correction ``|c_right - 1|``,
             ``(floor, share)``: a robot already at ratio 1 can converge, and a large
@@ -47,6 +49,7 @@ class EstimateLimits:
     min_steps: int = 8
     max_contraction: float = 0.5
     min_valid_share: float = 0.5
+    min_noise: float = 1e-7
     max_interval: tuple[float, float] = (4e-3, 0.5)
 
     def interval_bound(self, c_right: float) -> float:
@@ -246,7 +249,7 @@ def _verdict(
         ),
         (
             "noise",
-            not noise > 0,
+            not noise >= lim.min_noise,
             (
                 "the orientations show no noise at all (constant readings): no interval can be "
                 "trusted"
