@@ -34,13 +34,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib.errors import CalibError
-from calib.extract import COMMAND_TEST, recorded_p
-from calib.robot_config import filter_config
+from calib.extract import COMMAND_TEST, sonar_orientations, unexplained_turn
 from formats.robot import Robot
 from formats.run import RunLog
 from replay._types import FloatArray
 from replay.segments import turning_samples
-from replay.sonar import orientation_series
 
 __all__ = ["CheckLimits", "ImplausibleLogError", "check_run"]
 
@@ -296,15 +294,7 @@ def _regress(columns: list[FloatArray], y: FloatArray) -> tuple[float, float]:
 def _heading_sign(run: RunLog, robot: Robot, lim: CheckLimits) -> str | None:
     """The sonar heading's sign, from the range trend and from turns (see the module doc)."""
     s = robot.sonar
-    series = orientation_series(
-        run.seconds(run.sonar_front.time_ns),
-        run.sonar_front.range_m,
-        run.seconds(run.sonar_rear.time_ns),
-        run.sonar_rear.range_m,
-        filter_config(robot),
-        s.separation,
-        s.wall_side,
-    )
+    series = sonar_orientations(run, robot)
     valid = np.isfinite(series.theta) & np.isfinite(series.distance)
     if np.count_nonzero(valid) < 8:
         return None
@@ -321,10 +311,7 @@ def _heading_sign(run: RunLog, robot: Robot, lim: CheckLimits) -> str | None:
     trend = _significance(*_slope(expected, np.diff(distance)), lim)
     # Turns: the sonar heading against the encoders' heading beyond the recorded gains' (and
     # the drift, a multiple of the travel), or against the ground truth's heading.
-    step = np.diff(ticks, axis=0)
-    p_rec = recorded_p(run, robot)[:-1]
-    excess = np.concatenate([[0.0], np.cumsum(step[:, 1] - step[:, 0] - p_rec * step.sum(1))])
-    heading_enc = np.interp(when, t, excess) * rim / robot.wheelbase
+    heading_enc = np.interp(when, t, unexplained_turn(run, robot)) * rim / robot.wheelbase
     travel = np.interp(when, t, centre) / robot.wheelbase
     turn = _significance(*_regress([heading_enc, travel], theta), lim)
     reference = "the encoders"

@@ -15,7 +15,7 @@ from replay._types import BoolArray, FloatArray
 from replay.engine import AdaptationInputs
 from replay.mrac import U1Form, p_from_gains, u1_measured, u1_model
 from replay.segments import SegmentTest, is_adaptation_interval, turning_samples
-from replay.sonar import orientation_series
+from replay.sonar import OrientationSeries, orientation_series
 
 __all__ = [
     "COMMAND_TEST",
@@ -24,6 +24,8 @@ __all__ = [
     "Extraction",
     "adaptation_inputs",
     "recorded_p",
+    "sonar_orientations",
+    "unexplained_turn",
 ]
 
 COMMAND_TEST = SegmentTest()
@@ -83,6 +85,32 @@ def _rates_straight(run: RunLog, rows: slice) -> bool:
     return is_adaptation_interval(RATE_TEST, rates)
 
 
+def sonar_orientations(run: RunLog, robot: Robot) -> OrientationSeries:
+    """Orientation measurements of a run's two sonars, filtered as the robot file says."""
+    s = robot.sonar
+    return orientation_series(
+        run.seconds(run.sonar_front.time_ns),
+        run.sonar_front.range_m,
+        run.seconds(run.sonar_rear.time_ns),
+        run.sonar_rear.range_m,
+        filter_config(robot),
+        s.separation,
+        s.wall_side,
+    )
+
+
+def unexplained_turn(run: RunLog, robot: Robot) -> FloatArray:
+    """Cumulative encoder heading change beyond what the gains in force explain, per sample.
+
+    ``sum (dn^R - dn^L) - p_rec (dn^L + dn^R)`` in counts of one wheel (multiply by
+    ``pi d / (N b)`` for radians): on a straight line tracked by the cross-coupling loop the
+    encoders turn by exactly ``p_rec u1``, so what remains is what the robot was told to turn.
+    """
+    step = np.diff(run.ticks.astype(np.float64), axis=0)
+    p_rec = recorded_p(run, robot)[:-1]
+    return np.concatenate([[0.0], np.cumsum(step[:, 1] - step[:, 0] - p_rec * step.sum(1))])
+
+
 def _turned_since_previous(
     run: RunLog, robot: Robot, times: FloatArray, valid: BoolArray
 ) -> BoolArray:
@@ -102,10 +130,7 @@ def _turned_since_previous(
         done = np.concatenate([[0], np.cumsum(turning)])
         at = done[np.minimum(stops, t.size)]
     else:
-        ticks = run.ticks.astype(np.float64)
-        step = np.diff(ticks, axis=0)
-        p_rec = recorded_p(run, robot)[:-1]
-        excess = np.concatenate([[0.0], np.cumsum(step[:, 1] - step[:, 0] - p_rec * step.sum(1))])
+        excess = unexplained_turn(run, robot)
         at_time = np.interp(times, t, excess)
         bounds = np.concatenate([[excess[0]], at_time])
         turned = np.abs(np.diff(bounds)) > TURN_COUNTS
@@ -135,15 +160,7 @@ def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 
     rim = math.pi * d / n_per_rev
     distance = float(np.mean(ticks[-1] - ticks[0]) * rim) if t.size else 0.0
     s = robot.sonar
-    series = orientation_series(
-        run.seconds(run.sonar_front.time_ns),
-        run.sonar_front.range_m,
-        run.seconds(run.sonar_rear.time_ns),
-        run.sonar_rear.range_m,
-        filter_config(robot),
-        s.separation,
-        s.wall_side,
-    )
+    series = sonar_orientations(run, robot)
     series = type(series)(*(column[::stride] for column in series))
     when, theta = series.time, series.theta
     valid = np.isfinite(theta)
