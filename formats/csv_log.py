@@ -10,10 +10,10 @@ Columns (header names, any order):
   force) and the triple ``x``/``y``/``theta`` (ground truth, m, m, rad).
 
 Unknown columns are ignored with an :class:`~formats.errors.UnknownColumnWarning`. Encoder
-wraparound is unwrapped when the robot description gives ``encoder_bits``. A last row cut
-short (no line end, fewer cells than the header: a truncated log) is dropped with a
-:class:`~formats.errors.DamagedLogWarning`, or refused with ``strict``; an unclosed quote is
-an error naming its row.
+wraparound is unwrapped when the robot description gives ``encoder_bits``. A last row
+without a line end (a truncated log: fewer cells than the header, or a last cell that may be
+cut short) is dropped with a :class:`~formats.errors.DamagedLogWarning`, or refused with
+``strict``; an unclosed quote is an error naming its row.
 """
 
 from __future__ import annotations
@@ -116,9 +116,9 @@ def _check_layout(raw: bytes, path: Path, *, strict: bool) -> bytes:
     Refused: duplicate header names (pandas would silently rename one), rows with more
     non-empty cells than the header (a trailing comma, an empty extra cell, is fine) and a
     quote that opens a field without closing it on its line (the rest of the file would
-    become one cell). A last row without a line end and with fewer cells than the header is
-    a log cut mid-row: it is dropped with a :class:`DamagedLogWarning` (refused with
-    ``strict``).
+    become one cell). A last row without a line end is a log cut mid-row (with fewer cells
+    than the header, or with a last cell that may be cut short): it is dropped with a
+    :class:`DamagedLogWarning` (refused with ``strict``).
     """
     lines = raw.decode("utf-8-sig", errors="replace").splitlines()
     rows = csv.reader(lines)
@@ -149,14 +149,18 @@ def _check_layout(raw: bytes, path: Path, *, strict: bool) -> bytes:
             else "unreadable row"
         )
         raise LogFormatError(f"{path}: row {number + 1}: {what} ({err})") from err
-    if number > 1 and not raw.endswith((b"\n", b"\r")) and len(row) < len(names):
+    if number > 1 and not raw.endswith((b"\n", b"\r")):
         what = (
             f"{path}: row {number}: the last row is cut short ({len(row)} of {len(names)} "
             "cells, no line end): the log is truncated"
+            if len(row) < len(names)
+            else f"{path}: row {number}: the last row has no line end, so its last cell may "
+            "be cut short: the log is truncated"
         )
         if strict:
             raise LogFormatError(what)
-        warnings.warn(f"{what}; dropped that row", DamagedLogWarning, stacklevel=3)
+        kept = f"dropped that row and kept the {number - 2} complete rows before it"
+        warnings.warn(f"{what}; {kept}", DamagedLogWarning, stacklevel=3)
         return raw[: raw.rfind(b"\n") + 1]
     return raw
 

@@ -209,7 +209,10 @@ def test_quoted_cells_that_close_are_fine(tmp_path):
 @pytest.mark.parametrize("partial", ["0.06,120", "0.06", "0.0"])
 def test_a_row_cut_short_at_the_end_is_dropped_with_a_warning(tmp_path, partial):
     path = _write(tmp_path, _csv([*ROWS, partial], end=""))
-    with pytest.warns(DamagedLogWarning, match=r"row 8: the last row is cut short.*dropped"):
+    with pytest.warns(
+        DamagedLogWarning,
+        match=r"row 8: the last row is cut short.*dropped that row and kept the 6 complete rows",
+    ):
         run = read_csv_log(path)
     np.testing.assert_array_equal(
         run.ticks, np.column_stack([np.arange(6) * 20, np.arange(6) * 21])
@@ -220,8 +223,26 @@ def test_a_row_cut_short_at_the_end_is_dropped_with_a_warning(tmp_path, partial)
     assert str(path) in str(info.value)
 
 
-def test_a_complete_last_row_without_a_line_end_is_kept(tmp_path, recwarn):
-    path = _write(tmp_path, _csv(ROWS, end=""))
+@pytest.mark.parametrize("last", ["0.06,120,126", "0.06,120,12"])
+def test_a_last_row_without_a_line_end_may_be_cut_in_its_last_cell_so_is_dropped(tmp_path, last):
+    """``126`` cut to ``12`` still has every cell: only the missing line end tells."""
+    path = _write(tmp_path, _csv([*ROWS, last], end=""))
+    with pytest.warns(
+        DamagedLogWarning,
+        match=r"row 8: the last row has no line end, so its last cell may be cut short: the "
+        r"log is truncated; dropped that row and kept the 6 complete rows before it",
+    ):
+        run = read_csv_log(path)
+    np.testing.assert_array_equal(
+        run.ticks, np.column_stack([np.arange(6) * 20, np.arange(6) * 21])
+    )
+    with pytest.raises(LogFormatError, match=r"row 8: the last row has no line end") as info:
+        read_csv_log(path, strict=True)
+    assert str(path) in str(info.value)
+
+
+def test_a_complete_last_row_with_a_line_end_is_kept(tmp_path, recwarn):
+    path = _write(tmp_path, _csv(ROWS))
     assert read_csv_log(path, strict=True).ticks.shape == (6, 2)
     assert not recwarn.list
 
