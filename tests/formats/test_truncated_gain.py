@@ -2,10 +2,12 @@
 
 One simulated 8 m wall run (true d_right/d_left = 1.004, unadapted) is written with 20+
 small chunks directly with the mcap library and rosbags (bare MCAP, ROS 1 bag, ROS 2 sqlite3
-bag) and with the CSV writer, then cut at 50 % and 99.9 % of its bytes. The expected share
-of each topic comes from the intact file as the libraries see it (mcap's chunk parser,
-rosbags' index, sqlite's own ``dbstat`` page table) or from its bytes (complete CSV lines),
-never from the importers under test. Bit flips in MCAP chunks are never read silently.
+bag) and with the CSV writer, then cut at 50 % and 99.9 % of its bytes (for MCAP and ROS 1,
+of the bytes written before the file was closed, as a killed recorder leaves it: no summary,
+no index). The expected share of each topic comes from the intact file as the libraries see
+it (mcap's chunk parser, rosbags' index, sqlite's own ``dbstat`` page table) or from its
+bytes (complete CSV lines), never from the importers under test. Bit flips in MCAP chunks
+are warned, refused, or change nothing: never a silently different run.
 """
 
 from __future__ import annotations
