@@ -66,9 +66,9 @@ def estimate(
     else:
         _print_text(job)
     for remark in job.estimate.warnings:
-        typer.echo(f"calib: warning: {remark}", err=True)
+        typer.echo(f"calib: warning: {log}: {remark}", err=True)
     if not job.estimate.converged:
-        typer.echo(f"calib: not converged: {job.estimate.reason}", err=True)
+        typer.echo(f"calib: not converged: {log}: {job.estimate.reason}", err=True)
         raise typer.Exit(int(NotConvergedError.exit_code))
 
 
