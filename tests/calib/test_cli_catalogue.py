@@ -384,6 +384,10 @@ THIN: dict[str, tuple[Callable[[Lines], Lines], str]] = {
         lambda lines: _every(lines, "cmd_right", lambda c: repr(float(c) * 1.01)),
         "no straight segment",
     ),
+    "rear sonar deaf for the last 55 %": (
+        lambda lines: _every(lines, "sonar_rear", lambda c: "inf" if c else c, start=900),
+        "too few valid orientations: only",
+    ),
     "run too short": (lambda lines: lines[:300], "too short"),
 }
 
@@ -500,3 +504,108 @@ def test_malformed_gain_files_exit_3_naming_the_file(tmp_path, case):
 def test_a_gain_file_that_does_not_exist(tmp_path):
     gains = tmp_path / "gains.yaml"
     _refused(runner.invoke(app, ["export", str(gains)]), gains, "cannot read gain file")
+
+
+# --- what the data cannot tell, or tell only beyond a tolerance ----------------------------
+
+
+def _without_truth(lines: Lines) -> Lines:
+    for column in ("x", "y", "theta"):
+        lines = _drop(lines, column)
+    return lines
+
+
+def _estimate_json(log: Path) -> dict:
+    result = runner.invoke(app, ["estimate", str(log), "--json"])
+    assert result.exit_code == ExitCode.OK, result.output
+    assert result.stderr == ""
+    return json.loads(result.stdout)
+
+
+def test_wall_side_of_a_straight_run_without_truth_gives_the_reciprocal_gain(wall_log, tmp_path):
+    """Documented blind spot: heading and range trend both flip, nothing contradicts.
+
+    The orientations change sign, the law is affine in them and the recorded gains are 1, so
+    the replayed parameter p changes sign and c_right = (1 - p)/(1 + p) becomes 1/c_right.
+    """
+    robot_text = wall_log.with_name("wall.robot.yaml").read_text()
+    lines = _without_truth(wall_log.read_text().splitlines())
+    right = tmp_path / "right.csv"
+    right.write_bytes(_text(lines))
+    right.with_name("right.robot.yaml").write_text(robot_text)
+    wrong = tmp_path / "wrong.csv"
+    wrong.write_bytes(_text(lines))
+    wrong.with_name("wrong.robot.yaml").write_text(
+        _robot_edit("wall_side: left", "wall_side: right")(robot_text)
+    )
+    c_right = _estimate_json(right)["c_right"]
+    assert c_right > 1.002
+    assert _estimate_json(wrong)["c_right"] == pytest.approx(1 / c_right, rel=1e-9)
+
+
+def test_counts_per_rev_10_percent_off_passes_the_travel_check(wall_log, tmp_path):
+    """Within the travel check's 0.8..1.25x: not flagged; c - 1 shrinks with the distances.
+
+    1800 instead of 2000 counts per revolution makes every distance 2000/1800 longer, and
+    the gain correction scales with d_true/d_nominal (README, Limits): c - 1 about 10 % smaller.
+    """
+    log = tmp_path / "run.csv"
+    log.write_bytes(wall_log.read_bytes())
+    text = wall_log.with_name("wall.robot.yaml").read_text()
+    log.with_name("run.robot.yaml").write_text(
+        _robot_edit("encoder_counts_per_rev: 2000", "encoder_counts_per_rev: 1800")(text)
+    )
+    nominal = _estimate_json(wall_log)["c_right"] - 1
+    off = _estimate_json(log)["c_right"] - 1
+    assert 0.85 < off / nominal < 0.95
+
+
+# --- damaged and cut ROS logs --------------------------------------------------------------
+
+
+def _chunked(tmp_path: Path, kind: str) -> tuple[Path, list]:
+    from rosbags.typesys import Stores, get_typestore
+
+    from tests.formats.hostile import (
+        mcap_chunks,
+        ros1_chunks,
+        write_chunked_mcap,
+        write_chunked_ros1,
+    )
+
+    if kind == "ros1":
+        path = write_chunked_ros1(tmp_path / "intact.bag", get_typestore(Stores.ROS1_NOETIC))
+        return path, ros1_chunks(path)
+    path = write_chunked_mcap(tmp_path / "intact.mcap", get_typestore(Stores.ROS2_HUMBLE), "NONE")
+    return path, mcap_chunks(path)
+
+
+@pytest.mark.parametrize(
+    ("kind", "damage", "warning"),
+    [
+        ("mcap", "cut", "MCAP file is truncated at byte"),
+        ("ros1", "cut", "ROS 1 bag is truncated at byte"),
+        ("mcap", "bit flip", "is damaged (CRC mismatch"),
+    ],
+)
+def test_cut_or_damaged_ros_logs_warn_and_strict_refuses(tmp_path, kind, damage, warning):
+    intact, chunks = _chunked(tmp_path, kind)
+    raw = bytearray(intact.read_bytes())
+    victim = chunks[len(chunks) // 2]
+    if damage == "cut":
+        raw = raw[: (victim.start + victim.end) // 2]
+    else:
+        raw[(victim.start + victim.end) // 2] ^= 0x08
+    log = tmp_path / "damaged.log"
+    log.write_bytes(bytes(raw))
+    seen = runner.invoke(app, ["inspect", str(log)])
+    assert seen.exit_code == ExitCode.OK, seen.output
+    # inspect lists what it found, warnings included, on stdout
+    warnings = [line for line in seen.stdout.splitlines() if warning in line]
+    assert len(warnings) == 1, seen.stdout
+    assert warnings[0].startswith(f"warning: {log}: ")
+    assert "Traceback" not in seen.output
+    out = tmp_path / "gains.yaml"
+    strict = runner.invoke(app, ["estimate", str(log), "--strict", "-o", str(out)])
+    _refused(strict, log, warning)
+    assert not out.exists()
