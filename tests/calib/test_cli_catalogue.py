@@ -239,7 +239,7 @@ def test_bad_robot_files_exit_3_naming_the_file_and_key(wall_log, tmp_path, case
 def test_a_robot_file_that_does_not_exist(wall_log, tmp_path):
     robot = tmp_path / "robot.yaml"
     result = runner.invoke(app, ["estimate", str(wall_log), "--robot", str(robot)])
-    _refused(result, robot)
+    _refused(result, robot, "cannot read robot file", "No such file or directory")
 
 
 # --- data that contradict the robot file ---------------------------------------------------
@@ -608,4 +608,25 @@ def test_cut_or_damaged_ros_logs_warn_and_strict_refuses(tmp_path, kind, damage,
     out = tmp_path / "gains.yaml"
     strict = runner.invoke(app, ["estimate", str(log), "--strict", "-o", str(out)])
     _refused(strict, log, warning)
+    assert not out.exists()
+
+
+# --- the command line ----------------------------------------------------------------------
+
+
+def test_an_unexpected_exception_is_one_internal_error_line(wall_log, tmp_path, monkeypatch):
+    import calib.cli.estimate as estimate_cli
+
+    def bug(job):
+        raise ZeroDivisionError("float division by zero")
+
+    monkeypatch.setattr(estimate_cli, "run_estimate", bug)
+    out = tmp_path / "gains.yaml"
+    result = runner.invoke(app, ["estimate", str(wall_log), "-o", str(out)])
+    assert result.exit_code == ExitCode.INTERNAL, result.output
+    assert "Traceback" not in result.output
+    assert result.stderr == (
+        "calib: internal error: ZeroDivisionError: float division by zero (please report it "
+        "with the command and the log)\n"
+    )
     assert not out.exists()
