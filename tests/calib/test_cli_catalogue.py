@@ -132,6 +132,10 @@ CSV_REFUSALS: dict[str, tuple[Callable[[Lines, bytes], bytes], tuple[str, ...]]]
         lambda lines, raw: _text(_cell(lines, 102, "cmd_left", "nan")),
         ("row 102, column 'cmd_left'", "NaN is not allowed"),
     ),
+    "NaN gain": (
+        lambda lines, raw: _text(_cell(lines, 102, "c_right", "nan")),
+        ("row 102, column 'c_right'", "NaN is not allowed"),
+    ),
     "NaN ground truth": (
         lambda lines, raw: _text(_cell(lines, 102, "x", "nan")),
         ("row 102, column 'x'", "NaN is not allowed"),
