@@ -65,7 +65,7 @@ class CheckLimits:
     max_speed: float = 5.0
     wheel_diameter: tuple[float, float] = (0.02, 1.5)
     wheelbase: tuple[float, float] = (0.05, 5.0)
-    travel_ratio: tuple[float, float] = (0.8, 1.25)
+    travel_ratio: tuple[float, float] = (0.9, 1.1)
     min_reference_travel: float = 1.0
     min_readings: int = 20
     z: float = 5.0
@@ -243,7 +243,11 @@ def _reference(run: RunLog, robot: Robot, lim: CheckLimits) -> str | None:
     ):
         if pose is None:
             continue
-        length = float(np.hypot(np.diff(pose[:, 0]), np.diff(pose[:, 1])).sum())
+        # Path length over 0.5 s steps: per-sample differences of a noisy pose (motion
+        # capture jitter) would add up to far more than the robot drove.
+        step = max(1, int(np.searchsorted(run.time, run.time[0] + 0.5)))
+        coarse = np.vstack([pose[::step, :2], pose[-1:, :2]])
+        length = float(np.hypot(*np.diff(coarse, axis=0).T).sum())
         if length < lim.min_reference_travel:
             continue
         ratio = travel / length

@@ -183,3 +183,15 @@ def test_a_stuck_wheel_encoder(runs):
     ticks = run.ticks.copy()
     ticks[:, 1] = ticks[0, 1]
     _fails(replace(run, ticks=ticks), robot, "right encoder never changes")
+
+
+def test_jittery_ground_truth_does_not_fire_the_travel_check(runs):
+    """Motion capture jitter of 2 mm per 10 ms sample would add up to kilometres per sample
+    difference; the path length is taken over 0.5 s steps."""
+    run, robot = runs["drift"]
+    rng = np.random.default_rng(0)
+    truth = run.truth.copy()
+    truth[:, :2] += rng.normal(0.0, 0.002, truth[:, :2].shape)
+    per_sample = np.hypot(*np.diff(truth[:, :2], axis=0).T).sum()
+    assert per_sample > 1.5 * 8.0  # what a naive path length would have said
+    check_run(replace(run, truth=truth), robot)

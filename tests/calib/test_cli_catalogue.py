@@ -547,21 +547,40 @@ def test_wall_side_of_a_straight_run_without_truth_gives_the_reciprocal_gain(wal
     assert _estimate_json(wrong)["c_right"] == pytest.approx(1 / c_right, rel=1e-9)
 
 
-def test_counts_per_rev_10_percent_off_passes_the_travel_check(wall_log, tmp_path):
-    """Within the travel check's 0.8..1.25x: not flagged; c - 1 shrinks with the distances.
-
-    1800 instead of 2000 counts per revolution makes every distance 2000/1800 longer, and
-    the gain correction scales with d_true/d_nominal (README, Limits): c - 1 about 10 % smaller.
-    """
+def test_counts_per_rev_10_percent_off_is_caught_by_the_travel_check(wall_log, tmp_path):
+    """1800 instead of 2000 counts per revolution: the encoders say 2000/1800 = 1.11x the
+    ground truth's path length, outside the travel check's 0.9..1.1x."""
     log = tmp_path / "run.csv"
     log.write_bytes(wall_log.read_bytes())
     text = wall_log.with_name("wall.robot.yaml").read_text()
     log.with_name("run.robot.yaml").write_text(
         _robot_edit("encoder_counts_per_rev: 2000", "encoder_counts_per_rev: 1800")(text)
     )
+    result = runner.invoke(app, ["estimate", str(log)])
+    assert result.exit_code == ExitCode.INVALID_INPUT, result.output
+    line = result.stderr.strip()
+    assert "\n" not in line
+    assert str(log) in line
+    assert "columns x/y/theta" in line
+    assert "encoder_counts_per_rev (1800)" in line
+    assert "(1.11x)" in line
+
+
+def test_counts_per_rev_5_percent_off_passes_the_travel_check(wall_log, tmp_path):
+    """Within the travel check's 0.9..1.1x: not flagged; c - 1 shrinks with the distances.
+
+    1900 instead of 2000 counts per revolution makes every distance 2000/1900 longer, and
+    the gain correction scales with d_true/d_nominal (README, Limits): c - 1 about 5 % smaller.
+    """
+    log = tmp_path / "run.csv"
+    log.write_bytes(wall_log.read_bytes())
+    text = wall_log.with_name("wall.robot.yaml").read_text()
+    log.with_name("run.robot.yaml").write_text(
+        _robot_edit("encoder_counts_per_rev: 2000", "encoder_counts_per_rev: 1900")(text)
+    )
     nominal = _estimate_json(wall_log)["c_right"] - 1
     off = _estimate_json(log)["c_right"] - 1
-    assert 0.85 < off / nominal < 0.95
+    assert 0.9 < off / nominal < 1.0
 
 
 # --- damaged and cut ROS logs --------------------------------------------------------------
