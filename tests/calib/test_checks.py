@@ -186,12 +186,12 @@ def test_a_stuck_wheel_encoder(runs):
 
 
 def test_jittery_ground_truth_does_not_fire_the_travel_check(runs):
-    """Motion capture jitter of 2 mm per 10 ms sample would add up to kilometres per sample
-    difference; the path length is taken over 0.5 s steps."""
+    """Motion capture jitter of 2 mm per 10 ms sample adds up to about 30 % more path length
+    over per-sample differences; the check takes the path length over 0.5 s steps."""
     run, robot = runs["drift"]
     rng = np.random.default_rng(0)
     truth = run.truth.copy()
     truth[:, :2] += rng.normal(0.0, 0.002, truth[:, :2].shape)
     per_sample = np.hypot(*np.diff(truth[:, :2], axis=0).T).sum()
-    assert per_sample > 1.5 * 8.0  # what a naive path length would have said
+    assert per_sample > 1.2 * 8.0  # a naive path length would fire the check
     check_run(replace(run, truth=truth), robot)
