@@ -4,7 +4,8 @@
   truncated bag, with bounded memory.
 - ROS 2: a bag folder with ``metadata.yaml``, or a bare ``.db3``/``.mcap`` storage file.
   sqlite3 storage is read by :mod:`formats.ros2_sqlite` (paths with ``%``, ``#``, ``?``,
-  WAL rows, truncated or damaged files); mcap storage through rosbags.
+  WAL rows, truncated or damaged files); mcap storage by :mod:`formats.ros2_mcap` (the
+  bare MCAP scanner: limits, CRC checks, truncated files), a compressed bag through rosbags.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from formats.errors import LogFormatError, UnknownColumnWarning
 from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
+from formats.ros2_mcap import open_mcap_bag
 from formats.ros2_sqlite import open_sqlite_bag, ros2_wal_files
 from formats.ros2_storage import bag_storage
 from formats.ros_common import RunAccumulator, TopicInfo, normalize_type, resolve_topics
@@ -191,15 +193,29 @@ def read_ros2(
     progress: Progress | None = None,
     *,
     strict: bool = False,
+    limits: ReadLimits | None = None,
 ) -> RunLog:
     """Read a ROS 2 bag folder, or a bare ``.db3`` or ``.mcap`` storage file.
 
     A truncated or damaged sqlite3 file is read up to its first unreadable page, with a
-    :class:`~formats.errors.DamagedLogWarning`; with ``strict`` it is refused.
+    :class:`~formats.errors.DamagedLogWarning`; with ``strict`` it is refused. mcap storage
+    (one file or a split bag, with or without ``metadata.yaml``) is read by
+    :mod:`formats.ros2_mcap` like a bare MCAP file: bounded memory under ``limits``, chunks
+    checked against their stored CRC (a damaged chunk is dropped with a warning naming its
+    file and offset), and the intact prefix of a truncated file with a warning.
+
+    Args:
+        path: The bag folder or storage file.
+        robot: Robot description (topic mapping, wheel geometry); defaults when None.
+        progress: Called with (messages read, messages in total).
+        strict: Refuse a truncated or damaged bag instead of warning.
+        limits: Resource limits for mcap storage (default
+            :data:`formats.limits.DEFAULT_LIMITS`).
 
     Raises:
-        LogFormatError: Unreadable bag, storage files outside the bag folder, a truncated or
-            damaged file with ``strict``, or a mapping problem.
+        LogFormatError: Unreadable bag, storage files outside the bag folder, a resource
+            limit exceeded, a truncated or damaged file with ``strict`` (the message says
+            "truncated" for a truncated mcap file), or a mapping problem.
     """
     from formats.robot import Robot as RobotType  # noqa: PLC0415
 
@@ -211,6 +227,9 @@ def read_ros2(
         if storage.storage == "sqlite3" and storage.compression != "file":
             with open_sqlite_bag(path, storage, strict=strict) as bag:
                 return _read(path, robot, bag, store.deserialize_cdr, "ros2", sha, progress)
+        if storage.storage == "mcap" and not storage.compression:
+            with open_mcap_bag(path, storage, strict=strict, limits=limits) as mcap_bag:
+                return _read(path, robot, mcap_bag, store.deserialize_cdr, "ros2", sha, progress)
         from rosbags.rosbag2 import Reader  # noqa: PLC0415
 
         with checkpointed(path) as readable, Reader(readable) as reader:

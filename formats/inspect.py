@@ -15,6 +15,7 @@ from formats.bags import checkpointed
 from formats.errors import FormatError
 from formats.limits import DEFAULT_LIMITS, Damage
 from formats.registry import detect_format, read_log
+from formats.ros2_mcap import McapBag, open_mcap_bag
 from formats.ros2_sqlite import open_sqlite_bag, ros2_wal_files
 from formats.ros2_storage import bag_storage
 from formats.run import IntArray
@@ -78,21 +79,34 @@ def _rate(times: IntArray) -> float:
     return float((times.size - 1) / ((times[-1] - times[0]) * 1e-9))
 
 
-def _mcap_times(path: Path) -> tuple[dict[str, str], dict[str, list[int]]]:
+_Listing = tuple[dict[str, str], dict[str, list[int]], list[str]]
+"""Types and log times (ns) by topic, and remarks."""
+
+
+def _unchecked(files: dict[Path, int]) -> list[str]:
+    """Remarks on MCAP chunks read without a stored CRC (count by file)."""
+    return [
+        f"{file}: {n} MCAP chunks have no stored CRC; their data could not be checked for damage"
+        for file, n in files.items()
+    ]
+
+
+def _mcap_times(path: Path) -> _Listing:
     from formats.mcap_scan import McapFile  # noqa: PLC0415
 
     types: dict[str, str] = {}
     times: dict[str, list[int]] = defaultdict(list)
+    damage = Damage(path, strict=False)
     with path.open("rb") as stream:
-        log = McapFile(path, stream, DEFAULT_LIMITS, Damage(path, strict=False))
+        log = McapFile(path, stream, DEFAULT_LIMITS, damage)
         for channel in log.channels.values():
             types[channel.topic] = channel.schema
         for cid, stamp, _ in log.messages(set(log.channels)):
             times[log.channels[cid].topic].append(stamp)
-    return types, times
+    return types, times, _unchecked({path: len(damage.unchecked)} if damage.unchecked else {})
 
 
-def _ros1_times(path: Path) -> tuple[dict[str, str], dict[str, list[int]]]:
+def _ros1_times(path: Path) -> _Listing:
     from formats.ros1_scan import Ros1Bag  # noqa: PLC0415
 
     types: dict[str, str] = {}
@@ -103,10 +117,10 @@ def _ros1_times(path: Path) -> tuple[dict[str, str], dict[str, list[int]]]:
             types[c.topic] = c.msgtype
         for con, stamp, _ in bag.messages():
             times[con.topic].append(stamp)
-    return types, times
+    return types, times, []
 
 
-def _bag_times(path: Path, fmt: str) -> tuple[dict[str, str], dict[str, list[int]]]:
+def _bag_times(path: Path, fmt: str) -> _Listing:
     from rosbags.rosbag1 import Reader as Reader1  # noqa: PLC0415
     from rosbags.rosbag2 import Reader as Reader2  # noqa: PLC0415
 
@@ -115,8 +129,11 @@ def _bag_times(path: Path, fmt: str) -> tuple[dict[str, str], dict[str, list[int
     storage = bag_storage(path) if fmt == "ros2" else None
     with ExitStack() as stack:
         reader: Any
+        mcap_bag: McapBag | None = None
         if storage is not None and storage.storage == "sqlite3" and storage.compression != "file":
             reader = stack.enter_context(open_sqlite_bag(path, storage))
+        elif storage is not None and storage.storage == "mcap" and not storage.compression:
+            reader = mcap_bag = stack.enter_context(open_mcap_bag(path, storage))
         else:
             readable = stack.enter_context(checkpointed(path))
             reader = stack.enter_context(Reader1(readable) if fmt == "ros1" else Reader2(readable))
@@ -124,12 +141,13 @@ def _bag_times(path: Path, fmt: str) -> tuple[dict[str, str], dict[str, list[int
             types[c.topic] = c.msgtype
         for con, stamp, _ in reader.messages():
             times[con.topic].append(stamp)
-    return types, times
+        notes = _unchecked(mcap_bag.unchecked()) if mcap_bag is not None else []
+    return types, times, notes
 
 
-def _log_topics(path: Path, fmt: str) -> tuple[list[TopicSummary], float]:
+def _log_topics(path: Path, fmt: str) -> tuple[list[TopicSummary], float, list[str]]:
     listing = {"mcap": _mcap_times, "ros1": _ros1_times}.get(fmt)
-    types, lists = listing(path) if listing is not None else _bag_times(path, fmt)
+    types, lists, notes = listing(path) if listing is not None else _bag_times(path, fmt)
     times = {k: np.sort(np.array(v, dtype=np.int64)) for k, v in lists.items()}
     empty = np.zeros(0, dtype=np.int64)
     topics = [
@@ -140,8 +158,9 @@ def _log_topics(path: Path, fmt: str) -> tuple[list[TopicSummary], float]:
     ]
     stamps = [t for t in times.values() if t.size]
     if not stamps:
-        return topics, float("nan")
-    return topics, float((max(t[-1] for t in stamps) - min(t[0] for t in stamps)) * 1e-9)
+        return topics, float("nan"), notes
+    span = float((max(t[-1] for t in stamps) - min(t[0] for t in stamps)) * 1e-9)
+    return topics, span, notes
 
 
 def _csv_topics(run: RunLog) -> list[TopicSummary]:
@@ -207,7 +226,8 @@ def inspect_log(path: Path, robot: Robot | None = None) -> LogInspection:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # the import above reported them already
-                topics, duration = _log_topics(path, fmt)
+                topics, duration, notes = _log_topics(path, fmt)
+            remarks += notes
         except Exception as err:  # noqa: BLE001 - report whatever the libraries raise
             error = error or f"{path}: cannot list topics ({err})"
     if run is not None:

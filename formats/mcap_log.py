@@ -58,8 +58,9 @@ def read_mcap(
     The file is read record by record (:mod:`formats.mcap_scan`) with bounded memory: through
     its summary when intact, else by a linear scan of its intact prefix, with a
     :class:`~formats.DamagedLogWarning` saying how much was recovered. Chunks are checked
-    against their stored CRC; a damaged chunk is dropped with a warning naming its offset,
-    and chunks without a CRC are reported once.
+    against their stored CRC; a damaged chunk is dropped with a warning naming its offset.
+    A chunk without a stored CRC (optional in MCAP; rosbags' writer and some rosbag2 versions
+    store none) is read unchecked without a warning: ``calib inspect`` reports such chunks.
 
     Args:
         path: The MCAP file.
@@ -127,7 +128,6 @@ def read_mcap(
                     progress(done, total)
             if progress is not None:
                 progress(total, total)
-            damage.unchecked_chunks("MCAP")
     except LogFormatError:
         raise
     except OSError as err:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from formats.errors import DamagedLogWarning, LogFormatError
+from formats.inspect import inspect_log
 from formats.limits import DEFAULT_LIMITS, Damage
 from formats.mcap_log import read_mcap
 from formats.mcap_scan import McapFile
@@ -85,20 +86,17 @@ def test_bit_flip_in_a_compressed_chunk_is_never_read_silently(
     np.testing.assert_array_equal(run.ticks, ticks)
 
 
-def test_chunks_without_crc_warn_once_that_they_could_not_be_checked(tmp_path, ros2_store):
+def test_chunks_without_crc_are_read_silently_and_inspect_reports_them(tmp_path, ros2_store):
+    # A stored CRC is optional in MCAP (rosbags' writer stores none): not damage, no warning.
     path = write_chunked_mcap(tmp_path / "nocrc.mcap", ros2_store, "ZSTD", crcs=False)
     checked = read_mcap(write_chunked_mcap(tmp_path / "crc.mcap", ros2_store, "ZSTD"))
     count = len(mcap_chunks(path))
     for strict in (False, True):
-        with pytest.warns(DamagedLogWarning) as caught:
-            run = read_mcap(path, strict=strict)
-        assert [str(w.message) for w in caught] == [
-            (
-                f"{path}: {count} MCAP chunks have no stored CRC; their data could not be checked "
-                "for damage"
-            )
-        ]
+        run = read_mcap(path, strict=strict)
         np.testing.assert_array_equal(run.ticks, checked.ticks)
+    note = f"{path}: {count} MCAP chunks have no stored CRC; their data could not be checked"
+    assert inspect_log(path).warnings == (f"{note} for damage",)
+    assert inspect_log(tmp_path / "crc.mcap").warnings == ()
 
 
 def test_damaged_summary_is_replaced_by_a_scan_of_the_records(tmp_path, ros2_store):
@@ -213,6 +211,5 @@ def test_summary_listing_a_chunk_twice_is_not_trusted(tmp_path, ros2_store):
     assert str(caught[0].message) == (
         f"{hostile}: MCAP summary is damaged ({overlap}); scanned the records instead"
     )
-    with pytest.warns(DamagedLogWarning, match="no stored CRC"):
-        expected = read_mcap(intact).metadata.messages
+    expected = read_mcap(intact).metadata.messages
     assert run.metadata.messages == expected

@@ -11,7 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
+from formats.errors import LogFormatError, UnknownColumnWarning
 from formats.registry import detect_format, read_log
 from formats.robot import Robot, SonarParams
 from tests.formats.conftest import (
@@ -57,11 +57,7 @@ def test_ros2_bag_folder_and_bare_storage_file(tmp_path, ros2_store, storage):
     bare = next(p for p in bag.iterdir() if p.suffix in {".db3", ".mcap"})
     alone = tmp_path / ("LOG.MCAP" if storage == "mcap" else "log.db3")
     shutil.copy(bare, alone)
-    if storage == "mcap":  # rosbags' MCAP writer stores no chunk CRCs
-        with pytest.warns(DamagedLogWarning, match="1 MCAP chunks have no stored CRC"):
-            run = read_log(alone)
-    else:
-        run = read_log(alone)
+    run = read_log(alone)  # rosbags' MCAP writer stores no chunk CRCs: read unchecked, silently
     np.testing.assert_array_equal(run.ticks, expected_ticks())
 
 
