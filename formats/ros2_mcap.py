@@ -7,7 +7,10 @@ files: bounded memory, :class:`~formats.limits.ReadLimits` on every length and c
 decompression, chunk CRC checks (a damaged chunk is dropped with a
 :class:`~formats.errors.DamagedLogWarning` naming the file and byte offset), and the intact
 prefix of a truncated file (a warning; ``strict`` refuses it). Messages of split bags come
-in time order across their files.
+in time order across their files (merged on log time; within a file in file order, as for a
+bare MCAP file), holding at most one decompressed chunk per file at a time. A chunk without
+a stored CRC (optional in MCAP) is read unchecked, silently; :meth:`McapBag.unchecked` counts
+them for ``calib inspect``.
 """
 
 from __future__ import annotations

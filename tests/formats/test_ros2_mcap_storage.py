@@ -120,6 +120,63 @@ def test_split_bag_without_metadata_is_read_across_its_three_files():
         assert [c.msgcount for c in opened.connections] == [3177]
 
 
+def _writable_copy(bag: Path, target: Path) -> Path:
+    shutil.copytree(bag, target)
+    for file in target.iterdir():
+        file.chmod(0o644)  # the shared bags are read-only
+    return target
+
+
+@needs_realbags
+@pytest.mark.parametrize("where", ["at half", "inside its chunk"])
+def test_real_split_bag_with_its_last_file_cut_gives_the_intact_prefix(tmp_path, where):
+    src = REALBAGS / "rosbag2-mcap-reindex_test_bags-multiple_files"
+    bag = _writable_copy(src, tmp_path / "bag")
+    last = bag / "multiple_files_2.mcap"
+    [chunk] = mcap_chunks(last)
+    middle = (chunk.start + chunk.end) / 2 / last.stat().st_size
+    size = cut(src / last.name, last, 0.5 if where == "at half" else middle)
+    kept = len(chunk.times) if chunk.end <= size else 0
+    assert kept == (529 if where == "at half" else 0)  # its messages end before half the file
+    intact = sum(_library_counts(src / f"multiple_files_{i}.mcap")["/chatter"] for i in (0, 1))
+    with (
+        pytest.warns(
+            DamagedLogWarning,
+            match=rf"^{re.escape(str(last))}: MCAP file is truncated at byte \d+ of {size} .*"
+            rf"recovered {kept} messages",
+        ),
+        open_mcap_bag(bag, bag_storage(bag)) as opened,
+    ):
+        stamps = [t for _, t, _ in opened.messages()]
+    assert len(stamps) == intact + kept
+    assert stamps == sorted(stamps)
+    with (
+        pytest.raises(LogFormatError, match=rf"{last}: MCAP file is truncated at byte"),
+        open_mcap_bag(bag, bag_storage(bag), strict=True),
+    ):
+        pass
+
+
+@needs_realbags
+def test_real_split_bag_with_a_flipped_bit_drops_that_chunk_naming_file_and_offset(tmp_path):
+    src = REALBAGS / "rosbag2-mcap-reindex_test_bags-multiple_files"
+    bag = _writable_copy(src, tmp_path / "bag")
+    middle = bag / "multiple_files_1.mcap"
+    [chunk] = mcap_chunks(middle)
+    data = bytearray(middle.read_bytes())
+    data[chunk.start + 5000] ^= 1 << 3  # inside its zstd data
+    middle.write_bytes(bytes(data))
+    with (
+        pytest.warns(DamagedLogWarning) as caught,
+        open_mcap_bag(bag, bag_storage(bag)) as opened,
+    ):
+        got = sum(1 for _ in opened.messages())
+    [message] = [str(w.message) for w in caught]
+    assert message.startswith(f"{middle}: MCAP chunk at byte {chunk.start} is damaged (")
+    assert message.endswith("; dropped its messages")
+    assert got == 3177 - len(chunk.times) == 3177 - 1324
+
+
 @needs_realbags
 def test_zero_crc_chunks_of_a_real_bag_are_read_silently_and_inspect_notes_them():
     bag = REALBAGS / "rosbag2-mcap-bag_with_topics_and_service_events"
