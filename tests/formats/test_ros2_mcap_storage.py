@@ -401,3 +401,11 @@ def test_limits_reach_the_mcap_storage_reader(tmp_path, ros2_store):
         "more than the limit of 10",
     ):
         read_ros2(bag, limits=ReadLimits(max_inflated_bytes=10))
+
+
+def test_bare_mcap_storage_file_reads_like_its_bag(tmp_path, ros2_store):
+    bag, storage = _chunked_bag(tmp_path, ros2_store)
+    alone = read_ros2(storage, strict=True)
+    _same_run(alone, read_ros2(bag))
+    assert alone.metadata.messages == read_ros2(bag).metadata.messages
+    assert sum(dict(alone.metadata.messages).values()) == sum(_library_counts(storage).values())
