@@ -229,15 +229,19 @@ def read_ros2(
                 return _read(path, robot, bag, store.deserialize_cdr, "ros2", sha, progress)
         if storage.storage == "mcap" and not storage.compression:
             with open_mcap_bag(path, storage, strict=strict, limits=limits) as mcap_bag:
-                return _read(path, robot, mcap_bag, store.deserialize_cdr, "ros2", sha, progress)
-        from rosbags.rosbag2 import Reader  # noqa: PLC0415
+                run = _read(path, robot, mcap_bag, store.deserialize_cdr, "ros2", sha, progress)
+                unchecked = mcap_bag.warn_unchecked
+        else:
+            from rosbags.rosbag2 import Reader  # noqa: PLC0415
 
-        with checkpointed(path) as readable, Reader(readable) as reader:
-            return _read(path, robot, reader, store.deserialize_cdr, "ros2", sha, progress)
+            with checkpointed(path) as readable, Reader(readable) as reader:
+                return _read(path, robot, reader, store.deserialize_cdr, "ros2", sha, progress)
     except LogFormatError:
         raise
     except Exception as err:
         raise LogFormatError(f"{path}: cannot read ROS 2 bag ({err})") from err
+    unchecked()
+    return run
 
 
 def write_ros1(path: Path, run: RunLog, robot: Robot, compression: str | None = None) -> None:

@@ -60,7 +60,7 @@ def read_mcap(
     :class:`~formats.DamagedLogWarning` saying how much was recovered. Chunks are checked
     against their stored CRC; a damaged chunk is dropped with a warning naming its offset.
     A chunk without a stored CRC (optional in MCAP; rosbags' writer and some rosbag2 versions
-    store none) is read unchecked without a warning: ``calib inspect`` reports such chunks.
+    store none) is read unchecked, with one warning saying how many could not be checked.
 
     Args:
         path: The MCAP file.
@@ -136,7 +136,9 @@ def read_mcap(
         raise LogFormatError(
             f"{path}: cannot read MCAP ({type(err).__name__}: {err}); the file may be damaged"
         ) from err
-    return acc.finish("mcap", sha256_of(path))
+    run = acc.finish("mcap", sha256_of(path))
+    damage.unchecked_chunks("MCAP")
+    return run
 
 
 def write_mcap(path: Path, run: RunLog, robot: Robot, compression: str = "zstd") -> None:

@@ -9,7 +9,8 @@ decompression, chunk CRC checks (a damaged chunk is dropped with a
 prefix of a truncated file (a warning; ``strict`` refuses it). Messages of split bags come
 in time order across their files (merged on log time; within a file in file order, as for a
 bare MCAP file), holding at most one decompressed chunk per file at a time. A chunk without
-a stored CRC (optional in MCAP) is read unchecked, silently; :meth:`McapBag.unchecked` counts
+a stored CRC (optional in MCAP) is read unchecked, with one warning per file
+(:meth:`McapBag.warn_unchecked`); :meth:`McapBag.unchecked` counts
 them for ``calib inspect``.
 """
 
@@ -74,6 +75,11 @@ class McapBag:
     def unchecked(self) -> dict[Path, int]:
         """Chunks read so far without a stored CRC, by storage file (files with none left out)."""
         return {d.path: len(d.unchecked) for _, d in self._files if d.unchecked}
+
+    def warn_unchecked(self) -> None:
+        """Warn once per storage file that its chunks without a stored CRC went unchecked."""
+        for _, damage in self._files:
+            damage.unchecked_chunks("MCAP")
 
     def _stream(self, index: int, log: McapFile, names: Collection[str]) -> Iterator[_Item]:
         wanted = {cid for cid, c in log.channels.items() if c.topic in names}

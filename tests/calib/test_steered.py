@@ -14,11 +14,12 @@ import pytest
 from calib.estimate import estimate_gains
 from calib.robot_config import robot_from_sim
 from calib.simulation import run_log_from_sim
-from formats.registry import read_log, write_log
+from formats.registry import write_log
 from replay.path import straight
 from replay.scenarios import wall_config
 from replay.simulator import SimResult, simulate
 from replay.steering import SteeringConfig
+from tests.unchecked import read_log_unchecked
 
 
 def _steered(ratio: float, seed: int, every: float, distance: float, adapt: bool = False):
@@ -81,7 +82,7 @@ def test_steered_adaptive_log_is_reproduced_exactly_through_a_ros2_mcap_bag(tmp_
     robot = robot_from_sim(result.config)
     bag = tmp_path / "steered"
     write_log(bag, run_log_from_sim(result), robot, "ros2-mcap")
-    run = read_log(bag, robot)
+    run = read_log_unchecked(bag, robot)  # rosbags stores no chunk CRCs
     est = estimate_gains(run, robot)
     np.testing.assert_allclose(est.replayed_gains[-1], result.final_gain, rtol=0, atol=1e-9)
     assert abs(est.ratio - 1.0043) < 1e-3

@@ -12,12 +12,13 @@ import pytest
 from calib.estimate import estimate_gains
 from calib.robot_config import robot_from_sim
 from calib.simulation import run_log_from_sim
-from formats.registry import WRITERS, read_log, write_log
+from formats.registry import WRITERS, write_log
 from formats.robot import Robot
 from formats.run import RunLog, SonarChannel
 from replay.path import straight
 from replay.scenarios import wall_config
 from replay.simulator import simulate
+from tests.unchecked import read_log_unchecked
 
 NAMES = {
     "csv": "w.csv",
@@ -36,7 +37,8 @@ def written(tmp_path_factory):
     log = run_log_from_sim(result)
     for fmt, name in NAMES.items():
         write_log(folder / name, log, robot, fmt)
-    return {fmt: read_log(folder / name, robot) for fmt, name in NAMES.items()}, robot, log
+    runs = {fmt: read_log_unchecked(folder / name, robot) for fmt, name in NAMES.items()}
+    return runs, robot, log
 
 
 def test_all_writers_are_covered():

@@ -86,15 +86,18 @@ def test_bit_flip_in_a_compressed_chunk_is_never_read_silently(
     np.testing.assert_array_equal(run.ticks, ticks)
 
 
-def test_chunks_without_crc_are_read_silently_and_inspect_reports_them(tmp_path, ros2_store):
-    # A stored CRC is optional in MCAP (rosbags' writer stores none): not damage, no warning.
+def test_chunks_without_crc_are_read_with_one_note_and_inspect_reports_them(tmp_path, ros2_store):
+    # A stored CRC is optional in MCAP (rosbags' writer stores none): not damage, but the
+    # reader says once that the data could not be checked; strict does not refuse it.
     path = write_chunked_mcap(tmp_path / "nocrc.mcap", ros2_store, "ZSTD", crcs=False)
     checked = read_mcap(write_chunked_mcap(tmp_path / "crc.mcap", ros2_store, "ZSTD"))
     count = len(mcap_chunks(path))
-    for strict in (False, True):
-        run = read_mcap(path, strict=strict)
-        np.testing.assert_array_equal(run.ticks, checked.ticks)
     note = f"{path}: {count} MCAP chunks have no stored CRC; their data could not be checked"
+    for strict in (False, True):
+        with pytest.warns(DamagedLogWarning) as caught:
+            run = read_mcap(path, strict=strict)
+        assert [str(w.message) for w in caught] == [f"{note} for damage"]
+        np.testing.assert_array_equal(run.ticks, checked.ticks)
     assert inspect_log(path).warnings == (f"{note} for damage",)
     assert inspect_log(tmp_path / "crc.mcap").warnings == ()
 
@@ -211,5 +214,6 @@ def test_summary_listing_a_chunk_twice_is_not_trusted(tmp_path, ros2_store):
     assert str(caught[0].message) == (
         f"{hostile}: MCAP summary is damaged ({overlap}); scanned the records instead"
     )
-    expected = read_mcap(intact).metadata.messages
+    with pytest.warns(DamagedLogWarning, match="could not be checked"):
+        expected = read_mcap(intact).metadata.messages
     assert run.metadata.messages == expected

@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 import shutil
 import tracemalloc
+import warnings
 from collections import Counter
 from pathlib import Path
 
@@ -201,9 +202,12 @@ def sample(tmp_path_factory):
 def test_sample_bag_with_mcap_storage_reads_like_the_csv(sample):
     robot, csv_run, bag = sample
     assert bag_storage(bag).storage == "mcap"
-    run = read_log(bag, robot, strict=True)  # no warning: rosbags stores no CRCs, not damage
-    _like_csv(run, csv_run, robot)
     [storage] = bag_storage(bag).files
+    # rosbags stores no CRCs: not damage (strict reads it), but the reader says so once.
+    with pytest.warns(DamagedLogWarning) as caught:
+        run = read_log(bag, robot, strict=True)
+    assert [str(w.message) for w in caught] == [f"{storage}: 1 {NO_CRC}"]
+    _like_csv(run, csv_run, robot)
     library = _library_counts(storage)
     assert dict(run.metadata.messages) == {t: library[t] for t, _ in run.metadata.messages}
     inspection = inspect_log(bag, robot)
@@ -220,12 +224,17 @@ def test_sample_bag_cut_at_999_permille_recovers_every_message(sample, tmp_path)
     [storage] = bag_storage(damaged).files
     size = cut(bag / storage.name, storage, 0.999)
     total = sum(_library_counts(bag / storage.name).values())
-    with pytest.warns(
-        DamagedLogWarning,
-        match=rf"{storage}: MCAP file is truncated at byte {size} of {size} .*recovered "
-        rf"{total} messages",
-    ):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         run = read_log(damaged, robot)
+    notes = [str(w.message) for w in caught]
+    assert len(notes) == 2
+    assert re.match(
+        rf"{storage}: MCAP file is truncated at byte {size} of {size} .*recovered "
+        rf"{total} messages",
+        notes[0],
+    )
+    assert notes[1] == f"{storage}: 1 {NO_CRC}"
     _like_csv(run, csv_run, robot)
     with pytest.raises(LogFormatError, match=rf"{storage}: MCAP file is truncated at byte"):
         read_log(damaged, robot, strict=True)

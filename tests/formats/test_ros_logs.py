@@ -6,6 +6,7 @@ import hashlib
 import json
 import shutil
 import sqlite3
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -53,11 +54,20 @@ def test_ros1_bag_under_any_name_and_compression(tmp_path, ros1_store, compressi
 @pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
 def test_ros2_bag_folder_and_bare_storage_file(tmp_path, ros2_store, storage):
     bag = write_ros2(tmp_path / "bag", ros2_store, storage)
-    _check(read_log(bag), "ros2")
     bare = next(p for p in bag.iterdir() if p.suffix in {".db3", ".mcap"})
     alone = tmp_path / ("LOG.MCAP" if storage == "mcap" else "log.db3")
     shutil.copy(bare, alone)
-    run = read_log(alone)  # rosbags' MCAP writer stores no chunk CRCs: read unchecked, silently
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        _check(read_log(bag), "ros2")
+        run = read_log(alone)
+    # rosbags' MCAP writer stores no chunk CRCs: read unchecked, and said so once per read.
+    notes = [str(w.message) for w in caught]
+    if storage == "mcap":
+        assert len(notes) == 2
+        assert all("could not be checked for damage" in n for n in notes)
+    else:
+        assert notes == []
     np.testing.assert_array_equal(run.ticks, expected_ticks())
 
 
