@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import re
 import shutil
@@ -38,6 +39,7 @@ __all__ = [
     "read_ros2",
     "ros2_wal_files",
     "sha256_of",
+    "typestore",
     "write_ros1",
     "write_ros2",
 ]
@@ -61,7 +63,13 @@ def sha256_of(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _typestore(ros: int) -> Any:
+@functools.cache
+def typestore(ros: int) -> Any:
+    """Rosbags' ROS 1 (Noetic) or ROS 2 (Humble) typestore, built once per process.
+
+    A new typestore compiles its (de)serializers again on first use of each type, which
+    costs more than reading a small log; the store is never modified, so one is shared.
+    """
     from rosbags.typesys import Stores, get_typestore  # noqa: PLC0415
 
     return get_typestore(Stores.ROS1_NOETIC if ros == 1 else Stores.ROS2_HUMBLE)
@@ -139,7 +147,7 @@ def read_ros1(
     from formats.ros1_scan import Ros1Bag  # noqa: PLC0415
 
     robot = robot or RobotType()
-    store = _typestore(1)
+    store = typestore(1)
     try:
         with path.open("rb") as stream:
             bag = Ros1Bag(path, stream, limits or DEFAULT_LIMITS, Damage(path, strict))
@@ -204,7 +212,7 @@ def read_ros2(
     from formats.robot import Robot as RobotType  # noqa: PLC0415
 
     robot = robot or RobotType()
-    store = _typestore(2)
+    store = typestore(2)
     storage = bag_storage(path)
     sha = sha256_of(path)
     try:
@@ -225,7 +233,7 @@ def write_ros1(path: Path, run: RunLog, robot: Robot, compression: str | None = 
     """Write ``run`` as a ROS 1 bag (atomically); ``compression`` is ``bz2``, ``lz4`` or None."""
     from rosbags.rosbag1 import Writer  # noqa: PLC0415
 
-    store = _typestore(1)
+    store = typestore(1)
     with atomic_output(path) as target:
         writer = Writer(target)
         if compression is not None:
@@ -248,7 +256,7 @@ def write_ros2(path: Path, run: RunLog, robot: Robot, storage: str = "sqlite3") 
     """
     from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: PLC0415
 
-    store = _typestore(2)
+    store = typestore(2)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     with atomic_output(path) as target, tempfile.TemporaryDirectory(prefix="calib-") as tmp:
         work = Path(tmp) / re.sub(r"[%#?]", "_", path.name) if storage != "mcap" else target

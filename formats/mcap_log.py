@@ -15,7 +15,7 @@ from collections.abc import Collection
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from formats.bags import Progress, sha256_of
+from formats.bags import Progress, sha256_of, typestore
 from formats.errors import LogFormatError
 from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
 from formats.mcap_scan import McapFile
@@ -73,12 +73,10 @@ def read_mcap(
             file with ``strict`` (the message says "truncated" for a truncated file), unknown
             encoding or type on a mapped topic, or a mapping problem.
     """
-    from rosbags.typesys import Stores, get_typestore  # noqa: PLC0415
-
     from formats.robot import Robot as RobotType  # noqa: PLC0415
 
     robot = robot or RobotType()
-    store = get_typestore(Stores.ROS2_HUMBLE)
+    store = typestore(2)
     damage = Damage(path, strict)
     try:
         with path.open("rb") as stream:
@@ -142,9 +140,8 @@ def read_mcap(
 def write_mcap(path: Path, run: RunLog, robot: Robot, compression: str = "zstd") -> None:
     """Write ``run`` as a bare MCAP file (atomically): ROS 2 CDR with ``ros2msg`` schemas."""
     from mcap.writer import CompressionType, Writer  # noqa: PLC0415
-    from rosbags.typesys import Stores, get_typestore  # noqa: PLC0415
 
-    store = get_typestore(Stores.ROS2_HUMBLE)
+    store = typestore(2)
     with atomic_output(path) as target, target.open("wb") as stream:
         writer = Writer(stream, compression=CompressionType[compression.upper()])
         writer.start(profile="ros2", library="diffdrive-calib")
