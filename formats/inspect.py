@@ -12,11 +12,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from formats.bags import checkpointed
-from formats.errors import FormatError
+from formats.errors import FormatError, LogFormatError
 from formats.limits import DEFAULT_LIMITS, Damage
 from formats.registry import detect_format, read_log
 from formats.ros2_sqlite import open_sqlite_bag, ros2_wal_files
-from formats.ros2_storage import bag_storage
+from formats.ros2_storage import BagStorage, bag_storage
 from formats.run import IntArray
 
 if TYPE_CHECKING:
@@ -107,12 +107,31 @@ def _ros1_times(path: Path) -> tuple[dict[str, str], dict[str, list[int]]]:
 
 
 def _bag_times(path: Path, fmt: str) -> tuple[dict[str, str], dict[str, list[int]]]:
-    from rosbags.rosbag1 import Reader as Reader1  # noqa: PLC0415
-    from rosbags.rosbag2 import Reader as Reader2  # noqa: PLC0415
-
     types: dict[str, str] = {}
     times: dict[str, list[int]] = defaultdict(list)
     storage = bag_storage(path) if fmt == "ros2" else None
+    try:
+        _list_bag(path, fmt, storage, types, times)
+    except FormatError:
+        raise
+    except Exception as err:  # rosbags raises many unrelated types on a damaged bag
+        raise LogFormatError(
+            f"{path}: cannot list topics ({type(err).__name__}: {err}); the bag may be damaged"
+        ) from err
+    return types, times
+
+
+def _list_bag(
+    path: Path,
+    fmt: str,
+    storage: BagStorage | None,
+    types: dict[str, str],
+    times: dict[str, list[int]],
+) -> None:
+    """Fill ``types`` and ``times`` (per topic) from a ROS 2 bag through rosbags."""
+    from rosbags.rosbag1 import Reader as Reader1  # noqa: PLC0415
+    from rosbags.rosbag2 import Reader as Reader2  # noqa: PLC0415
+
     with ExitStack() as stack:
         reader: Any
         if storage is not None and storage.storage == "sqlite3" and storage.compression != "file":
@@ -124,7 +143,6 @@ def _bag_times(path: Path, fmt: str) -> tuple[dict[str, str], dict[str, list[int
             types[c.topic] = c.msgtype
         for con, stamp, _ in reader.messages():
             times[con.topic].append(stamp)
-    return types, times
 
 
 def _log_topics(path: Path, fmt: str) -> tuple[list[TopicSummary], float]:
@@ -198,8 +216,6 @@ def inspect_log(path: Path, robot: Robot | None = None) -> LogInspection:
             run: RunLog | None = read_log(path, robot)
         except FormatError as err:
             error, run = str(err), None
-        except Exception as err:  # noqa: BLE001 - a report, whatever the libraries raise
-            error, run = f"{path}: cannot read the log ({type(err).__name__}: {err})", None
     remarks += [str(w.message) for w in caught]
     topics: list[TopicSummary] = []
     duration = float("nan")
@@ -208,8 +224,8 @@ def inspect_log(path: Path, robot: Robot | None = None) -> LogInspection:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # the import above reported them already
                 topics, duration = _log_topics(path, fmt)
-        except Exception as err:  # noqa: BLE001 - report whatever the libraries raise
-            error = error or f"{path}: cannot list topics ({err})"
+        except FormatError as err:
+            error = error or str(err)
     if run is not None:
         mapping = run.metadata.mapping
         remarks += _gaps(run)

@@ -35,6 +35,7 @@ _PREFIX = struct.Struct("<BQ")
 _FOOTER_BYTES = 9 + 20
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
+_MAX_NS = (1 << 63) - 1  # times are int64 nanoseconds at I/O (up to the year 2262)
 
 
 class _Short(Exception):  # noqa: N818 - internal signal
@@ -271,6 +272,11 @@ class McapFile:
                 if len(body) < _MESSAGE_HEAD.size:
                     raise LogFormatError(f"{self._where(offset, 'message')}: too short")
                 cid, _, log_time, _ = _MESSAGE_HEAD.unpack(body)
+                if log_time > _MAX_NS:
+                    raise LogFormatError(
+                        f"{self._where(offset, 'message')}: log time {log_time} ns is beyond "
+                        "the int64 range (a damaged time field)"
+                    )
                 items = [(cid, log_time, 0, 0)]
                 self.blocks.append(_Block(offset, 9 + length, frozenset([cid]), chunk=False))
             elif opcode == _CHUNK:
@@ -338,6 +344,11 @@ class McapFile:
                 if length < _MESSAGE_HEAD.size:
                     raise ChunkDamage(f"a message at chunk byte {pos} is too short")
                 cid, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, start)
+                if log_time > _MAX_NS:
+                    raise ChunkDamage(
+                        f"a message at chunk byte {pos} has log time {log_time} ns, beyond the "
+                        "int64 range"
+                    )
                 items.append((cid, log_time, start + _MESSAGE_HEAD.size, end))
             elif register and opcode in {_SCHEMA, _CHANNEL}:
                 try:
