@@ -29,6 +29,7 @@ from formats.run import RunLog, SonarChannel
 from replay.path import straight
 from replay.scenarios import wall_config
 from replay.simulator import simulate
+from tests.formats.conftest import write_mcap_json
 from tests.formats.conftest import write_ros2 as lib_write_ros2
 from tests.formats.hostile import write_chunked_mcap, write_chunked_ros1
 
@@ -200,6 +201,12 @@ def build_seeds(work: Path, ros1_store, ros2_store) -> dict[str, list[Seed]]:
         path = write_chunked_mcap(work / f"lib-{compression}.mcap", ros2_store, compression)
         data = path.read_bytes()
         mcaps.append(_bare(f"mcap-{compression.lower()}", data, mcap_bounds(data), "log.mcap"))
+    path = write_chunked_mcap(work / "lib-nocrc.mcap", ros2_store, "NONE", crcs=False)
+    mcaps.append(
+        _bare("mcap-none-nocrc", path.read_bytes(), mcap_bounds(path.read_bytes()), "log.mcap")
+    )
+    path = write_mcap_json(work / "lib-json.mcap", ros2_store)
+    mcaps.append(_bare("mcap-json", path.read_bytes(), mcap_bounds(path.read_bytes()), "log.mcap"))
     path = work / "sim.mcap"
     our_write_mcap(path, run, robot, "lz4")
     mcaps.append(_bare("mcap-sim", path.read_bytes(), mcap_bounds(path.read_bytes()), "log.mcap"))
@@ -329,8 +336,10 @@ def mutate(data: bytes, bounds: tuple[int, ...], rng: np.random.Generator) -> by
     return bytes(out)
 
 
-def place(seed: Seed, data: bytes, where: Path) -> Path:
-    """Write ``seed`` with its target file replaced by ``data`` at ``where``; the log's path.
+def place(seed: Seed, data: bytes, where: Path, index: int | None = None) -> Path:
+    """Write ``seed`` with file ``index`` (default its target) replaced by ``data`` at ``where``.
+
+    Returns the log's path.
 
     Other files in ``where`` (a previous case's, or sqlite side files) are removed first; a
     folder seed becomes a bag folder there, a bare seed a file in it.
@@ -343,6 +352,7 @@ def place(seed: Seed, data: bytes, where: Path) -> Path:
                 shutil.rmtree(stray)
             else:
                 stray.unlink()
+    index = seed.target if index is None else index
     for i, (name, content) in enumerate(seed.files):
-        (where / name).write_bytes(data if i == seed.target else content)
+        (where / name).write_bytes(data if i == index else content)
     return where if seed.folder else where / seed.files[0][0]
