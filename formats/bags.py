@@ -225,6 +225,11 @@ def read_ros2(
             return _read(path, robot, reader, store.deserialize_cdr, "ros2", sha, progress)
     except LogFormatError:
         raise
+    except (MemoryError, OverflowError) as err:  # rosbags reads what a length field says
+        raise LogFormatError(
+            f"{path}: cannot read ROS 2 bag: a length or offset field is damaged (it asks for "
+            f"more memory than there is: {type(err).__name__})"
+        ) from err
     except Exception as err:
         raise LogFormatError(f"{path}: cannot read ROS 2 bag ({err})") from err
 

@@ -228,3 +228,18 @@ def test_a_message_log_time_beyond_int64_is_damage(ros2_store, tmp_path):
     report = inspect_log(path)
     assert not report.error
     assert any("beyond the int64 range" in w for w in report.warnings)
+
+
+def test_a_huge_summary_length_in_ros2_mcap_storage_is_named(fuzz_seeds, tmp_path):
+    """Found by the fuzzer: rosbags asks for memory a damaged length says (MemoryError)."""
+    seed = fuzz_seeds["ros2-mcap"][0]
+    data = bytearray(seed.data)
+    footer = len(data) - 8 - 29  # footer record: opcode, length, summary start, ...
+    assert data[footer] == 0x02
+    (summary,) = struct.unpack_from("<Q", data, footer + 9)
+    assert 0 < summary < footer
+    data[summary + 1 : summary + 9] = struct.pack("<Q", 1 << 62)
+    path = place(seed, bytes(data), tmp_path / "bag")
+    for strict in (False, True):
+        with pytest.raises(FormatError, match=r"a length or offset field is damaged"):
+            read_log(path, strict=strict)
