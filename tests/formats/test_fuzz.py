@@ -127,7 +127,8 @@ def test_seed_logs_are_intact_and_read_exactly(fuzz_seeds, tmp_path, fmt):
     for seed in (s for s in fuzz_seeds[fmt] if s.intact):
         assert len(seed.bounds) >= 10, seed.name  # several records to drop, swap, duplicate
         path = place(seed, seed.data, tmp_path / seed.name)
-        if fmt == "bare-mcap" or seed.name.endswith("-nocrc"):  # rosbags writes no chunk CRCs
+        rosbags_mcap = fmt == "bare-mcap" or seed.name in {"ros2-mcap-sim"}
+        if rosbags_mcap or seed.name.endswith("-nocrc"):  # rosbags writes no chunk CRCs
             with pytest.warns(DamagedLogWarning, match=r"\d+ MCAP chunks have no stored CRC"):
                 run = read_log(path, strict=True)
         else:
@@ -230,8 +231,10 @@ def test_a_message_log_time_beyond_int64_is_damage(ros2_store, tmp_path):
     assert any("beyond the int64 range" in w for w in report.warnings)
 
 
-def test_a_huge_summary_length_in_ros2_mcap_storage_is_named(fuzz_seeds, tmp_path):
-    """Found by the fuzzer: rosbags asks for memory a damaged length says (MemoryError)."""
+def test_a_huge_summary_length_in_ros2_mcap_storage_is_survived(fuzz_seeds, tmp_path):
+    """Found by the fuzzer when rosbags read this storage: it asked for the memory a damaged
+    summary length said (MemoryError). The record scanner checks the summary's CRC, scans the
+    records instead and reads every message, with a warning; strict refuses."""
     seed = fuzz_seeds["ros2-mcap"][0]
     data = bytearray(seed.data)
     footer = len(data) - 8 - 29  # footer record: opcode, length, summary start, ...
@@ -240,6 +243,11 @@ def test_a_huge_summary_length_in_ros2_mcap_storage_is_named(fuzz_seeds, tmp_pat
     assert 0 < summary < footer
     data[summary + 1 : summary + 9] = struct.pack("<Q", 1 << 62)
     path = place(seed, bytes(data), tmp_path / "bag")
-    for strict in (False, True):
-        with pytest.raises(FormatError, match=r"a length or offset field is damaged"):
-            read_log(path, strict=strict)
+    intact = place(seed, seed.data, tmp_path / "intact")
+    with pytest.warns(
+        DamagedLogWarning, match=r"summary fails its CRC check; scanned the records"
+    ):
+        run = read_log(path)
+    np.testing.assert_array_equal(run.ticks, read_log(intact, strict=True).ticks)
+    with pytest.raises(FormatError, match=r"summary fails its CRC check"):
+        read_log(path, strict=True)
