@@ -9,7 +9,7 @@ encoders' own heading plus the drift they cannot see) and the true centre travel
 ``dc = (ds_R + ds_L) / 2 + delta (ds_R - ds_L) / 2``. Summed from the first sample::
 
     theta(t) = theta_0 + J(t) + [s_R(t) - s_L(t)] / b + delta [s_R(t) + s_L(t)] / b
-    Y(t)     = sum_steps dc sin(theta_mid) sinc(dtheta / 2)      (exact on each arc step)
+    Y(t)     = sum_steps dc sin(theta_start + dtheta / 2) sinc(dtheta / 2)   (exact arcs)
     sonar heading   theta_m = theta(t) + beta
     sonar distance  d_m     = d_0 - side Y(t) - m cos(theta(t) + beta)
 
@@ -209,12 +209,15 @@ def model_jacobian(
         jac_theta[:, 3] = 1.0
     if not use_distance:
         return theta_pred, jac_theta, np.zeros(0), np.zeros((0, p))
-    dtheta = np.diff(theta)
+    # A heading offset applies from its sample on: the step into a break sample still
+    # moves along the heading before the jump (a slip turns the robot in place).
+    dtheta = (diff + delta * total) / data.wheelbase
     mid = theta[:-1] + 0.5 * dtheta
     chord = np.sinc(dtheta / (2.0 * math.pi))  # numpy's sinc is sin(pi x) / (pi x)
     dc = 0.5 * total + 0.5 * delta * diff  # centre travel per step (m)
     lateral = dc * np.sin(mid) * chord
-    d_mid = 0.5 * (d_theta[:-1] + d_theta[1:])
+    d_mid = d_theta[:-1].copy()
+    d_mid[:, 0] += 0.5 * total / data.wheelbase
     d_lateral = (np.cos(mid) * dc * chord)[:, None] * d_mid
     d_lateral[:, 0] += 0.5 * diff * np.sin(mid) * chord
     y = np.concatenate([[0.0], np.cumsum(lateral)])
