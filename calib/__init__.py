@@ -1,6 +1,7 @@
 """Calibration jobs, plots and the ``calib`` command line (uses :mod:`replay`, :mod:`formats`)."""
 
 from calib.comparing import VariantMetrics, compare_variants, inner_loop_comparison, metrics
+from calib.crlb import Crlb, WallRunData, WallRunDataError, ratio_crlb
 from calib.errors import EXPECTED_ERRORS, CalibError, ExitCode, NotConvergedError
 from calib.estimate import (
     Estimate,
@@ -20,6 +21,7 @@ from calib.identify import (
     inner_loop_runs,
 )
 from calib.job import EstimateJob, EstimateOutcome, run_estimate
+from calib.lsq import LsqEstimate, estimate_lsq, wall_run_data
 from calib.replaying import VariantReplay, replay_variants
 from calib.report import Report, build_report
 from calib.robot_config import find_robot_file, resolve_robot, robot_from_sim, sim_config
@@ -37,6 +39,7 @@ __version__ = "0.1.0"
 __all__ = [
     "EXPECTED_ERRORS",
     "CalibError",
+    "Crlb",
     "DriveFit",
     "Estimate",
     "EstimateJob",
@@ -47,6 +50,7 @@ __all__ = [
     "ExportOutcome",
     "Extraction",
     "InnerLoopRun",
+    "LsqEstimate",
     "NotConvergedError",
     "OrientationNoise",
     "Report",
@@ -55,6 +59,8 @@ __all__ = [
     "Variant",
     "VariantMetrics",
     "VariantReplay",
+    "WallRunData",
+    "WallRunDataError",
     "WheelFit",
     "__version__",
     "adaptation_inputs",
@@ -62,6 +68,7 @@ __all__ = [
     "compare_variants",
     "drive_inputs",
     "estimate_gains",
+    "estimate_lsq",
     "find_robot_file",
     "grid",
     "identify_drives",
@@ -70,6 +77,7 @@ __all__ = [
     "metrics",
     "orientation_noise",
     "parse_variant",
+    "ratio_crlb",
     "replay_variants",
     "resolve_robot",
     "robot_for",
@@ -79,5 +87,6 @@ __all__ = [
     "run_log_from_sim",
     "sim_config",
     "simulate_scenario",
+    "wall_run_data",
     "write_simulated_log",
 ]

@@ -265,7 +265,7 @@ def ratio_crlb(
     *,
     delta: float = 0.0,
     theta0: float = 0.0,
-    heading_bias: bool = False,
+    heading_bias: bool = True,
     breaks: ArrayLike = (),
     theta_used: BoolArray | None = None,
     distance_used: BoolArray | None = None,

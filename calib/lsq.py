@@ -4,9 +4,10 @@ Uses everything the run holds: per-wheel encoder travel, every sonar heading and
 distance, through the model of :mod:`calib.crlb` (true heading = encoder heading plus the
 drift ``delta [s_R + s_L] / b``; distance = ``d_0`` minus the lateral travel integrated from
 that heading). Steered runs need nothing special: the encoders carry the turns. Unknowns:
-``delta`` (hence ``q = d_R / d_L``), ``theta_0`` and ``d_0``; optionally a sonar mounting yaw
-``beta`` (identifiable only through the distances) and one heading offset per break time
-(slips).
+``delta`` (hence ``q = d_R / d_L``), ``theta_0`` and ``d_0``; a sonar mounting yaw ``beta``
+(by default; identifiable only through the distances, whose slope follows the true heading
+while the sonar heading reads ``theta + beta``; on the tuning runs it cost about 1 % in
+``sigma``) and optionally one heading offset per break time (slips).
 
 Procedure:
 
@@ -183,7 +184,7 @@ def estimate_lsq(
     data: WallRunData,
     *,
     use_distance: bool = True,
-    heading_bias: bool = False,
+    heading_bias: bool = True,
     breaks: ArrayLike = (),
     f_scale: float = 1.5,
     outlier_threshold: float = 4.0,

@@ -125,7 +125,7 @@ def test_bound_of_the_distances_alone_matches_the_quadratic_fit():
     u = 0.4 * data.time[pick]
     design = np.column_stack([np.ones_like(u), u, u**2 / B])
     var = float(np.linalg.inv(design.T @ design)[2, 2]) * sd**2
-    bound = ratio_crlb(data, 1e6, sd)
+    bound = ratio_crlb(data, 1e6, sd, heading_bias=False)
     assert bound.delta_sigma == pytest.approx(math.sqrt(var), rel=1e-6)
 
 

@@ -63,12 +63,13 @@ def test_exact_recovery_on_a_steered_run():
 def test_heading_bias_is_identified_through_the_distances():
     delta = delta_from_ratio(RATIO)
     data, _ = arc_run([(20.0, 0.4, 0.4)], delta, 0.01, 1.2, beta=0.015, mount=0.3)
-    est = estimate_lsq(data, heading_bias=True)
+    est = estimate_lsq(data)  # the yaw is estimated by default
     assert est.ratio == pytest.approx(RATIO, abs=1e-9)
     assert est.heading_bias == pytest.approx(0.015, abs=1e-9)
     assert est.theta0 == pytest.approx(0.01, abs=1e-9)
     assert est.sigma_distance < 1e-9
-    blind = estimate_lsq(data)  # the yaw folded into theta_0 contradicts the distances:
+    # Without it the yaw folds into theta_0 and contradicts the distances:
+    blind = estimate_lsq(data, heading_bias=False)
     assert blind.theta0 == pytest.approx(0.025, abs=1e-9)  # the headings win,
     assert blind.sigma_distance > 0.01  # the distances are left unexplained (cm, not nm)
 
