@@ -247,6 +247,8 @@ def estimate_lsq(
     rt, jt, rd, jd = raw(x)
     out_t = np.abs(rt) > outlier_threshold * sig[0]
     out_d = np.abs(rd) > outlier_threshold * sig[1] if use_distance else np.zeros(k, bool)
+    out_t.setflags(write=False)
+    out_d.setflags(write=False)
     n_t, n_d = int((~out_t).sum()), int((~out_d).sum()) if use_distance else 0
     n = n_t + n_d
     dof = n - p
