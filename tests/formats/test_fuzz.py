@@ -127,7 +127,7 @@ def test_seed_logs_are_intact_and_read_exactly(fuzz_seeds, tmp_path, fmt):
     for seed in (s for s in fuzz_seeds[fmt] if s.intact):
         assert len(seed.bounds) >= 10, seed.name  # several records to drop, swap, duplicate
         path = place(seed, seed.data, tmp_path / seed.name)
-        rosbags_mcap = fmt == "bare-mcap" or seed.name in {"ros2-mcap-sim"}
+        rosbags_mcap = fmt == "bare-mcap" or seed.name == "ros2-mcap-sim"
         if rosbags_mcap or seed.name.endswith("-nocrc"):  # rosbags writes no chunk CRCs
             with pytest.warns(DamagedLogWarning, match=r"\d+ MCAP chunks have no stored CRC"):
                 run = read_log(path, strict=True)
