@@ -60,16 +60,19 @@ class CheckLimits:
         min_readings: Fewest readings of a sonar for the stuck test.
         z: Standard errors by which data must contradict the configuration to fire.
         min_turn: Smallest encoder heading change of an interval used in the sign test (rad).
+        turn_scale: Plausible share of the robot's turns the sonar heading follows (1 with the
+            right ``sonar.separation``; staggered firing lowers it by ``v dt / s``).
     """
 
     max_speed: float = 5.0
     wheel_diameter: tuple[float, float] = (0.02, 1.5)
     wheelbase: tuple[float, float] = (0.05, 5.0)
-    travel_ratio: tuple[float, float] = (0.9, 1.1)
+    travel_ratio: tuple[float, float] = (1 / 1.09, 1.09)
     min_reference_travel: float = 1.0
     min_readings: int = 20
     z: float = 5.0
     min_turn: float = 0.01
+    turn_scale: tuple[float, float] = (0.8, 1.25)
 
 
 def _names(run: RunLog, role: str, csv: str) -> str:
@@ -295,6 +298,24 @@ def _regress(columns: list[FloatArray], y: FloatArray) -> tuple[float, float]:
     return float(coef[1]), math.sqrt(max(float(cov[1, 1]), 0.0))
 
 
+def _encoders_against_truth(
+    run: RunLog,
+    heading_enc: FloatArray,
+    travel: FloatArray,
+    heading_truth: FloatArray,
+    lim: CheckLimits,
+) -> str | None:
+    """Where the ground truth turns the robot, the encoders must turn it the same way."""
+    slope, se = _regress([heading_enc, travel], heading_truth)
+    if _significance(slope, se, lim) >= 0:
+        return None
+    return (
+        f"{_source(run)}: where the ground truth ({_names(run, 'ground_truth', 'x/y/theta')}) "
+        "turns the robot, the encoders turn it the other way: left and right wheels swapped "
+        "(wheels.left_joint / wheels.right_joint, or the CSV columns ticks_left / ticks_right)"
+    )
+
+
 def _heading_sign(run: RunLog, robot: Robot, lim: CheckLimits) -> str | None:
     """The sonar heading's sign, from the range trend and from turns (see the module doc)."""
     s = robot.sonar
@@ -317,14 +338,24 @@ def _heading_sign(run: RunLog, robot: Robot, lim: CheckLimits) -> str | None:
     # the drift, a multiple of the travel), or against the ground truth's heading.
     heading_enc = np.interp(when, t, unexplained_turn(run, robot)) * rim / robot.wheelbase
     travel = np.interp(when, t, centre) / robot.wheelbase
-    turn = _significance(*_regress([heading_enc, travel], theta), lim)
+    slope, se = _regress([heading_enc, travel], theta)
     reference = "the encoders"
     if run.truth is not None:
-        by_truth = _significance(
-            *_regress([np.interp(when, t, np.unwrap(run.truth[:, 2]))], theta), lim
+        heading_truth = np.interp(when, t, np.unwrap(run.truth[:, 2]))
+        found = _encoders_against_truth(run, heading_enc, travel, heading_truth, lim)
+        if found is not None:
+            return found
+        by_truth = _regress([heading_truth], theta)
+        if _significance(*by_truth, lim) != 0:
+            (slope, se), reference = by_truth, "the ground truth"
+    turn = _significance(slope, se, lim)
+    low, high = lim.turn_scale
+    if turn >= 0 and (slope + lim.z * se < low or slope - lim.z * se > high):
+        return (
+            f"{_source(run)}: the sonar heading follows {slope:.2f} of the turns {reference} "
+            f"show (expected 1): stuck or flickering sonars, or robot file key "
+            f"sonar.separation ({s.separation:g} m) wrong"
         )
-        if by_truth != 0:
-            turn, reference = by_truth, "the ground truth"
     if trend < 0:
         return (
             f"{_source(run)}: the wall distance changes against the sonar heading (expected "

@@ -39,6 +39,9 @@ class EstimateLimits:
         min_valid_share: Smallest share of the sonar orientations that must pass the filter.
         min_noise: Smallest orientation noise (rad) of a real sensor; below it the readings
             are constant (stuck or synthetic) and no interval can be trusted.
+        max_turning_share: Largest share of the intervals between orientations in which the
+            robot may have been turned; above it the run is no straight wall run (the
+            estimate assumes straight stretches between corrections).
         max_interval: Widest 95 % interval of ``c_right`` that counts as converged, as the
             larger of an absolute floor and a share of the correction ``|c_right - 1|``,
             ``(floor, share)``: a robot already at ratio 1 can converge, and a large
@@ -50,6 +53,7 @@ class EstimateLimits:
     max_contraction: float = 0.5
     min_valid_share: float = 0.5
     min_noise: float = 1e-7
+    max_turning_share: float = 0.5
     max_interval: tuple[float, float] = (4e-3, 0.5)
 
     def interval_bound(self, c_right: float) -> float:
@@ -70,7 +74,7 @@ class Estimate:
         converged: Verdict.
         reason: Why not converged (empty when converged).
         failed_test: Which verdict test failed (``distance``, ``valid_orientations``,
-            ``valid_share``, ``straight_segment``, ``adaptation_steps``, ``noise``,
+            ``valid_share``, ``straight_segment``, ``turning``, ``adaptation_steps``, ``noise``,
             ``contraction``, ``interval_width``), or None when converged.
         mrac: The law replayed.
         n_measurements: Valid orientation measurements.
@@ -238,6 +242,15 @@ def _verdict(
             "straight_segment",
             n_steps == 0,
             "no straight segment: no interval between orientations was straight and steady",
+        ),
+        (
+            "turning",
+            extraction.turning_share > lim.max_turning_share,
+            (
+                f"mostly turning: the robot was turned in {extraction.turning_share:.0%} of "
+                f"the intervals between orientations, at most {lim.max_turning_share:.0%} "
+                "allowed; drive straight along the wall between corrections"
+            ),
         ),
         (
             "adaptation_steps",

@@ -21,6 +21,7 @@ __all__ = [
     "COMMAND_TEST",
     "RATE_TEST",
     "TURN_COUNTS",
+    "TURN_QUANTUM",
     "Extraction",
     "adaptation_inputs",
     "recorded_p",
@@ -40,6 +41,11 @@ TURN_COUNTS = 5.0
 """Encoder heading change beyond the recorded gains' (counts of one wheel) that marks an
 interval without commands as turned."""
 
+TURN_QUANTUM = 1.5
+"""Encoder heading change beyond the recorded gains' (counts of one wheel) that quantisation
+alone does not explain: an interval without commands that exceeds it counts toward the
+turning share."""
+
 
 @dataclass(frozen=True)
 class Extraction:
@@ -51,9 +57,15 @@ class Extraction:
         n_discarded: Of those, how many the filter discarded.
         distance: Encoder-measured centre travel of the whole run (m).
         used_commands: Whether the segment test ran on commands (else on encoder rates).
-        theta_corrected: The orientations corrected for staggered sonar firing (rad): with
-            the rear window's mean time ``dt`` after the front's, a robot at speed ``v``
-            closing on the wall makes ``theta`` read ``(1 - v dt / s)`` of the truth.
+        turning_share: Share of the intervals between orientations (valid or not) in which
+            the robot was turned: with commands, any turning command sample; without, an
+            encoder heading change beyond the gains in force of more than
+            :data:`TURN_QUANTUM` counts (beyond what quantisation explains).
+        theta_corrected: The orientations the estimate fits (rad): corrected for staggered
+            sonar firing (with the rear window's mean time ``dt`` after the front's, a robot
+            at speed ``v`` closing on the wall makes ``theta`` read ``(1 - v dt / s)`` of the
+            truth), less the heading the robot was told to turn (the encoders' heading change
+            beyond the gains in force, :func:`unexplained_turn`, at the window's mean time).
     """
 
     inputs: AdaptationInputs
@@ -62,6 +74,7 @@ class Extraction:
     n_discarded: int
     distance: float
     used_commands: bool
+    turning_share: float = 0.0
 
 
 def recorded_p(run: RunLog, robot: Robot) -> FloatArray:
@@ -140,6 +153,22 @@ def _turned_since_previous(
     return np.asarray(at[index] - since > 0, dtype=bool)
 
 
+def _turning_share(run: RunLog, robot: Robot, times: FloatArray) -> float:
+    """Share of the intervals between measurements in which the robot was turned."""
+    if times.size == 0:
+        return 0.0
+    t = run.time
+    stops = np.minimum(np.searchsorted(t, times, side="left"), t.size)
+    if run.commands is not None:
+        done = np.concatenate([[0], np.cumsum(turning_samples(COMMAND_TEST, run.commands))])
+        turned = np.diff(np.concatenate([[0], done[stops]])) > 0
+    else:
+        excess = unexplained_turn(run, robot)
+        bounds = np.concatenate([[excess[0]], np.interp(times, t, excess)])
+        turned = np.abs(np.diff(bounds)) > TURN_QUANTUM
+    return float(np.mean(turned))
+
+
 def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 1) -> Extraction:
     """Orientation measurements, interval inputs and segment tests of a recorded run.
 
@@ -170,10 +199,16 @@ def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 
     skew = series.rear_mean - series.front_mean
     corrected = (theta * s.separation / (s.separation - speed * skew))[valid]
     mean_time = (0.5 * (series.front_mean + series.rear_mean))[valid]
+    # The desired heading follows what the robot was told to turn: the encoders' heading
+    # change beyond the gains in force (0 on a tracked straight line, the turn of a steering
+    # correction however small or frequent). Removed from the orientations the estimate fits.
+    told = np.interp(mean_time, t, unexplained_turn(run, robot)) * rim / b
+    corrected = corrected - told
     # Each valid measurement's step covers the interval since the previous measurement,
     # valid or discarded (a discarded one only skips its own step), as in the simulator.
     previous = np.concatenate([[np.nan], when[:-1]])[valid]
     restart = _turned_since_previous(run, robot, series.time, valid)
+    turning_share = _turning_share(run, robot, series.time)
     when, theta = when[valid], theta[valid]
     counts = np.column_stack([np.interp(when, t, ticks[:, i]) for i in (0, 1)])
     counts_prev = np.column_stack([np.interp(previous, t, ticks[:, i]) for i in (0, 1)])
@@ -220,4 +255,5 @@ def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 
         distance=distance,
         used_commands=run.commands is not None,
         theta_corrected=np.asarray(corrected, dtype=np.float64),
+        turning_share=turning_share,
     )

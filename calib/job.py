@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -58,6 +59,8 @@ class EstimateOutcome:
         sha256: SHA-256 of the log file.
         written: Gain file written, or None.
         messages: ``(topic, count)`` each topic of a ROS or MCAP log contributed.
+        read_warnings: What the importer said about the log (a truncated or damaged log,
+            ignored columns, unchecked chunks), each naming the file.
     """
 
     estimate: Estimate
@@ -67,6 +70,7 @@ class EstimateOutcome:
     sha256: str
     written: Path | None
     messages: tuple[tuple[str, int], ...] = ()
+    read_warnings: tuple[str, ...] = ()
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (numbers NaN become null)."""
@@ -83,7 +87,7 @@ class EstimateOutcome:
             "converged": e.converged,
             "reason": e.reason,
             "failed_test": e.failed_test,
-            "warnings": list(e.warnings),
+            "warnings": [*self.read_warnings, *e.warnings],
             "ci95": [num(e.ci95[0]), num(e.ci95[1])],
             "n_measurements": e.n_measurements,
             "n_discarded": e.n_discarded,
@@ -170,7 +174,17 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
     ):
         raise CalibError(f"{job.output}: the gain file would overwrite the log itself")
     robot, robot_path = resolve_robot(job.log, job.robot_file)
-    run = load_run(job.log, robot, job.progress, checks=job.checks, strict=job.strict)
+    if (
+        job.output is not None
+        and robot_path is not None
+        and job.output.exists()
+        and job.output.resolve() == robot_path.resolve()
+    ):
+        raise CalibError(f"{job.output}: the gain file would overwrite the robot file itself")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run = load_run(job.log, robot, job.progress, checks=job.checks, strict=job.strict)
+    read_notes = tuple(" ".join(str(w.message).split()) for w in caught)
     est = estimate_gains(run, robot, law=job.law, gamma=job.gamma)
     source, sha = job.log.name, run.metadata.sha256 or ""
     written = None
@@ -189,4 +203,6 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
                 f"no gain file written to {job.output}: the log gave no gain to write",
             ),
         )
-    return EstimateOutcome(est, robot, robot_path, source, sha, written, run.metadata.messages)
+    return EstimateOutcome(
+        est, robot, robot_path, source, sha, written, run.metadata.messages, read_notes
+    )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -65,6 +66,8 @@ def estimate(
         typer.echo(json.dumps(job.summary()))
     else:
         _print_text(job)
+    for note in job.read_warnings:
+        typer.echo(f"calib: warning: {note}", err=True)
     for remark in job.estimate.warnings:
         typer.echo(f"calib: warning: {log}: {remark}", err=True)
     if not job.estimate.converged:
@@ -78,11 +81,14 @@ def _print_text(job: EstimateOutcome) -> None:
     typer.echo(f"robot: {job.robot_path or 'defaults (no robot file found)'}")
     if job.messages:
         typer.echo("messages: " + ", ".join(f"{topic} {n}" for topic, n in job.messages))
-    typer.echo(
-        f"encoder compensation: c_left = {e.c_left:.6f}, c_right = {e.c_right:.6f} "
-        f"(95 % interval {e.ci95[0]:.6f} .. {e.ci95[1]:.6f})"
-    )
-    typer.echo(f"implied wheel diameter ratio d_right/d_left = {e.ratio:.6f}")
+    if math.isfinite(e.c_right) and math.isfinite(e.ci95[0]):
+        typer.echo(
+            f"encoder compensation: c_left = {e.c_left:.6f}, c_right = {e.c_right:.6f} "
+            f"(95 % interval {e.ci95[0]:.6f} .. {e.ci95[1]:.6f})"
+        )
+        typer.echo(f"implied wheel diameter ratio d_right/d_left = {e.ratio:.6f}")
+    else:
+        typer.echo("encoder compensation: no estimate (the log gave no gain with an interval)")
     typer.echo(
         f"method: {e.method} (gamma {e.mrac.gamma:g}, gamma_p {e.mrac.effective_gamma_p:g}, "
         f"u1 {e.mrac.u1.value}), {e.n_steps} adaptation steps from {e.n_measurements} "

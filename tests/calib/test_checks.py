@@ -195,3 +195,41 @@ def test_jittery_ground_truth_does_not_fire_the_travel_check(runs):
     per_sample = np.hypot(*np.diff(truth[:, :2], axis=0).T).sum()
     assert per_sample > 1.2 * 8.0  # a naive path length would fire the check
     check_run(replace(run, truth=truth), robot)
+
+
+def test_swapped_wheels_are_caught_against_the_ground_truth(runs):
+    """No commands to compare with: the ground truth turns one way, the encoders the other."""
+    run, robot = runs["steer"]
+    swapped = replace(run, ticks=run.ticks[:, ::-1].copy(), commands=None)
+    _fails(swapped, robot, "ground truth", "encoders turn it the other way", "wheels swapped")
+
+
+def test_flickering_sonars_that_ignore_the_turns_are_caught(runs):
+    """Readings that jump between two values carry no heading, although the robot turns."""
+    run, robot = runs["steer"]
+    rng = np.random.default_rng(0)
+
+    def flicker(channel: SonarChannel) -> SonarChannel:
+        finite = np.isfinite(channel.range_m)
+        noise = rng.choice([0.0, 0.001], channel.range_m.size)
+        return SonarChannel(channel.time_ns, np.where(finite, 1.2 + noise, channel.range_m))
+
+    stuck = replace(run, sonar_front=flicker(run.sonar_front), sonar_rear=flicker(run.sonar_rear))
+    for variant in (stuck, replace(stuck, truth=None, commands=None)):
+        message = _fails(variant, robot, "stuck or flickering sonars", "sonar.separation")
+        assert "follows 0.00 " in message or "follows -0.00 " in message
+
+
+def test_a_wrong_sonar_separation_is_caught_where_the_robot_turns(runs):
+    run, robot = runs["steer"]
+    doubled = replace(robot, sonar=replace(robot.sonar, separation=2 * robot.sonar.separation))
+    # atan((r_r - r_f) / 2s) reads half of every turn.
+    message = _fails(replace(run, truth=None), doubled, "sonar.separation (1 m)")
+    share = float(message.split("follows ")[1].split()[0])
+    assert share == pytest.approx(0.5, abs=0.03)
+
+
+@pytest.mark.parametrize("counts", [1800, 2200])
+def test_counts_per_rev_ten_percent_off_either_way_against_the_ground_truth(runs, counts):
+    run, robot = runs["steer"]
+    _fails(run, replace(robot, encoder_counts_per_rev=counts), "columns x/y/theta", f"({counts})")

@@ -547,14 +547,18 @@ def test_wall_side_of_a_straight_run_without_truth_gives_the_reciprocal_gain(wal
     assert _estimate_json(wrong)["c_right"] == pytest.approx(1 / c_right, rel=1e-9)
 
 
-def test_counts_per_rev_10_percent_off_is_caught_by_the_travel_check(wall_log, tmp_path):
-    """1800 instead of 2000 counts per revolution: the encoders say 2000/1800 = 1.11x the
-    ground truth's path length, outside the travel check's 0.9..1.1x."""
+@pytest.mark.parametrize(("counts", "shown"), [(1800, "(1.11x)"), (2200, "(0.91x)")])
+def test_counts_per_rev_10_percent_off_is_caught_by_the_travel_check(
+    wall_log, tmp_path, counts, shown
+):
+    """1800 or 2200 instead of 2000 counts per revolution: the encoders say 2000/1800 = 1.11x
+    or 2000/2200 = 0.91x the ground truth's path length, outside the travel check's
+    1/1.09..1.09x."""
     log = tmp_path / "run.csv"
     log.write_bytes(wall_log.read_bytes())
     text = wall_log.with_name("wall.robot.yaml").read_text()
     log.with_name("run.robot.yaml").write_text(
-        _robot_edit("encoder_counts_per_rev: 2000", "encoder_counts_per_rev: 1800")(text)
+        _robot_edit("encoder_counts_per_rev: 2000", f"encoder_counts_per_rev: {counts}")(text)
     )
     result = runner.invoke(app, ["estimate", str(log)])
     assert result.exit_code == ExitCode.INVALID_INPUT, result.output
@@ -562,8 +566,8 @@ def test_counts_per_rev_10_percent_off_is_caught_by_the_travel_check(wall_log, t
     assert "\n" not in line
     assert str(log) in line
     assert "columns x/y/theta" in line
-    assert "encoder_counts_per_rev (1800)" in line
-    assert "(1.11x)" in line
+    assert f"encoder_counts_per_rev ({counts})" in line
+    assert shown in line
 
 
 def test_counts_per_rev_5_percent_off_passes_the_travel_check(wall_log, tmp_path):

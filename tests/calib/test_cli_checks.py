@@ -58,3 +58,29 @@ def test_strict_refuses_a_csv_cut_mid_row(tmp_path):
     strict = runner.invoke(app, ["estimate", str(path), "--strict"])
     assert strict.exit_code == ExitCode.INVALID_INPUT
     assert "Traceback" not in strict.output
+
+
+def test_read_warnings_reach_the_json(tmp_path):
+    """A fleet script reading --json must see that the log was damaged."""
+    import json
+
+    path = write_log(simulate_wall(1.004, seed=8), tmp_path)
+    data = path.read_bytes()
+    path.write_bytes(data[: data.rstrip(b"\n").rfind(b"\n") + 10])  # a partial last row
+    result = runner.invoke(app, ["estimate", str(path), "--json"])
+    assert result.exit_code == 0, result.output
+    notes = json.loads(result.stdout)["warnings"]
+    assert len(notes) == 1
+    assert str(path) in notes[0]
+    assert "last row" in notes[0]
+    assert result.stderr.count("calib: warning:") == 1  # printed once, not twice
+
+
+def test_the_gain_file_never_overwrites_the_robot_file(tmp_path):
+    path = write_log(simulate_wall(1.004, seed=8), tmp_path)
+    robot = path.with_name(f"{path.stem}.robot.yaml")
+    before = robot.read_bytes()
+    result = runner.invoke(app, ["estimate", str(path), "-o", str(robot)])
+    assert result.exit_code == ExitCode.INVALID_INPUT
+    assert "would overwrite the robot file" in result.stderr
+    assert robot.read_bytes() == before

@@ -60,20 +60,33 @@ def test_steered_runs_are_accurate_and_the_interval_covers_the_truth(forty_steer
     assert abs(np.mean(errors)) < 3 * np.std(errors) / np.sqrt(40)  # no bias
 
 
-def test_without_the_restart_rule_a_steered_run_is_confidently_wrong():
-    """The failure the restart rule fixes: the same replay carried across the corrections."""
+def test_without_the_restart_rule_or_the_told_turn_a_steered_run_is_confidently_wrong():
+    """The failure both rules fix: the replay carried across the corrections, fed with the
+    measured heading (the turns included), takes the steering for drift. Either the restart
+    rule or removing the heading the robot was told to turn (the encoders') repairs it."""
+    from replay.engine import converged_parameter
+    from replay.mrac import gain_from_p
+
     ratio = 1.0043
     result = _steered(ratio, 3, 20.0, 90.0)
     est = _estimate(result)
     assert abs(est.ratio - ratio) < 3e-4
     assert est.ci95[0] <= ratio <= est.ci95[1]
-    assert np.count_nonzero(est.extraction.inputs.restart) >= 4  # one per correction
-    carried = replace(est.extraction.inputs, restart=None)
-    from replay.engine import converged_parameter
-    from replay.mrac import gain_from_p
-
-    wrong = converged_parameter(est.mrac, replace(carried, theta=est.extraction.theta_corrected))
-    assert abs(float(gain_from_p(wrong.p)) - ratio) > 1e-3
+    inputs = est.extraction.inputs
+    assert np.count_nonzero(inputs.restart) >= 4  # one per correction
+    measured = inputs.theta  # the sonar heading as measured (no stagger here)
+    told = est.extraction.theta_corrected
+    cases = {
+        "neither": replace(inputs, restart=None, theta=measured),
+        "restart only": replace(inputs, theta=measured),
+        "told turn only": replace(inputs, restart=None, theta=told),
+    }
+    gains = {
+        name: float(gain_from_p(converged_parameter(est.mrac, x).p)) for name, x in cases.items()
+    }
+    assert abs(gains["neither"] - ratio) > 1e-3, gains
+    assert abs(gains["restart only"] - ratio) < 3e-4, gains
+    assert abs(gains["told turn only"] - ratio) < 3e-4, gains
 
 
 def test_steered_adaptive_log_is_reproduced_exactly_through_a_ros2_mcap_bag(tmp_path):
@@ -111,3 +124,38 @@ def test_a_run_that_reaches_the_wall_stops_with_a_clear_message():
 
     with pytest.raises(SimulationError, match=r"reached the wall at x = \d+\.\d\d m"):
         simulate(wall_config(1.02, adapt=False), (straight(40.0, 0.4),), 0)
+
+
+@pytest.mark.parametrize(("every", "duration"), [(1.0, 0.5), (6.0, 5.0)])
+def test_a_run_steered_most_of_the_time_is_refused_not_confidently_wrong(every, duration):
+    """Corrections most of the time: no straight wall run; with or without commands the
+    estimate says so (exit 4) instead of a converged gain whose interval misses the truth."""
+    config = replace(
+        wall_config(RATIO, adapt=False), steering=SteeringConfig(every=every, duration=duration)
+    )
+    for seed in (1, 2, 3):
+        result = simulate(config, (straight(40.0, 0.4),), seed)
+        for commands in (True, False):
+            est = _estimate(result, commands)
+            assert not est.converged
+            assert est.failed_test in {"turning", "straight_segment", "contraction"}
+            if not commands:
+                assert est.failed_test == "turning"
+                assert est.extraction.turning_share > 0.5
+
+
+def test_the_fitted_heading_excludes_what_the_encoders_say_the_robot_was_told():
+    """theta_corrected = theta (stagger-corrected) less the encoders' unexplained turn."""
+    from calib.extract import unexplained_turn
+
+    result = _steered(RATIO, 4, 10.0, 20.0)
+    run = replace(run_log_from_sim(result), commands=None)
+    robot = robot_from_sim(result.config)
+    est = estimate_gains(run, robot)
+    told = unexplained_turn(run, robot)
+    assert np.ptp(told) > 50  # the corrections turned the robot by tens of counts
+    # Around a correction the fitted heading stays near the drift line while the measured one
+    # follows the turn: their difference is the turn itself.
+    gap = est.extraction.inputs.theta - est.extraction.theta_corrected
+    rim_over_b = np.pi * robot.wheel_diameter / robot.encoder_counts_per_rev / robot.wheelbase
+    assert np.ptp(gap) == pytest.approx(np.ptp(told) * rim_over_b, rel=0.2)
