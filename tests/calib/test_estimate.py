@@ -112,7 +112,7 @@ def test_without_commands_the_segment_test_uses_encoder_rates():
     assert abs(without.n_steps - with_cmd.n_steps) <= 2
 
 
-def test_recorded_gains_from_the_robot_file_are_used():
+def test_recorded_gains_drive_the_replay_but_the_estimate_is_absolute():
     result = simulate_wall(1.004, seed=6, compensation=(1.0, 1.002))
     log = run_log_from_sim(result)
     bare = RunLog(log.time_ns, log.ticks, log.sonar_front, log.sonar_rear, commands=log.commands)
@@ -120,8 +120,17 @@ def test_recorded_gains_from_the_robot_file_are_used():
     told = replace(robot, recorded_gains=RecordedGains(c_left=1.0, c_right=1.002))
     right = estimate_gains(bare, told)
     assert abs(right.c_right - 1.004) < 1e-3
-    wrong = estimate_gains(bare, robot)  # assumes c_right = 1 while 1.002 was in force
-    assert abs(wrong.c_right - 1.002) < 1e-3
+    # Assuming c_right = 1 while 1.002 was in force: the replay of the robot's own law uses
+    # the wrong gain ...
+    wrong = estimate_gains(bare, robot)
+    assert np.all(np.isclose(wrong.replay.p[0], 0.0))
+    assert not np.isclose(right.replay.p[0], 0.0)
+    # ... but the estimate is absolute all the same: on a tracked straight line the encoders
+    # turn by p_in_force u1, and the heading the robot was told to turn (the encoders' turn
+    # beyond the assumed gains) is taken off the fitted heading, which puts the gain in force
+    # back (controller-notes section 2: the cross-coupling loop holds c_L n_L = c_R n_R).
+    assert abs(wrong.c_right - 1.004) < 1e-3
+    assert abs(wrong.c_right - right.c_right) < 2e-4
 
 
 def test_model_form_needs_commands():
