@@ -31,6 +31,7 @@ __all__ = ["MAGIC", "Channel", "McapFile"]
 MAGIC = b"\x89MCAP0\r\n"
 _HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
 _CHUNK_INDEX, _STATISTICS, _DATA_END = 0x08, 0x0B, 0x0F
+_PRIVATE = 0x80  # opcodes from here on are private records (the MCAP specification)
 _PREFIX = struct.Struct("<BQ")
 _FOOTER_BYTES = 9 + 20
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
@@ -285,6 +286,15 @@ class McapFile:
                     items = found[1]
                     cids = frozenset(i[0] for i in items)
                     self.blocks.append(_Block(offset, 9 + length, cids, chunk=True))
+            elif _DATA_END < opcode < _PRIVATE:
+                # No official record has this opcode (0x80 and up are private records, which
+                # a reader skips): most likely a chunk whose opcode byte is damaged.
+                self.damage.chunk(
+                    "MCAP record",
+                    offset,
+                    f"unknown opcode 0x{opcode:02x}, {9 + length} bytes skipped: a chunk whose "
+                    "opcode is damaged?",
+                )
             for cid, log_time, _, _ in items:
                 self.counts[cid] = self.counts.get(cid, 0) + 1
                 first = log_time if first is None else min(first, log_time)

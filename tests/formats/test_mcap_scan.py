@@ -217,3 +217,25 @@ def test_summary_listing_a_chunk_twice_is_not_trusted(tmp_path, ros2_store):
     with pytest.warns(DamagedLogWarning, match="could not be checked"):
         expected = read_mcap(intact).metadata.messages
     assert run.metadata.messages == expected
+
+
+def test_a_chunk_whose_opcode_is_flipped_is_dropped_with_a_warning_naming_it(tmp_path, ros2_store):
+    """Found in review: a flipped opcode made the chunk an unknown record, skipped without a
+    word (the summary, whose index then disagrees, was the only thing reported)."""
+    intact = write_chunked_mcap(tmp_path / "intact.mcap", ros2_store, "ZSTD")
+    chunks = mcap_chunks(intact)
+    victim = chunks[len(chunks) // 2]
+    raw = intact.read_bytes()
+    assert raw[victim.start] == 0x06
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(_flip(raw, victim.start, 4))  # 0x06 -> 0x16: no official record
+    with pytest.warns(DamagedLogWarning) as caught:
+        run = read_mcap(damaged)
+    notes = [str(w.message) for w in caught]
+    dropped = f"{damaged}: MCAP record at byte {victim.start} is damaged (unknown opcode 0x16"
+    assert any(n.startswith(dropped) and n.endswith("dropped its messages") for n in notes)
+    lost = Counter(victim.topics)
+    full = dict(read_mcap(intact).metadata.messages)
+    assert dict(run.metadata.messages) == {t: n - lost.get(t, 0) for t, n in full.items()}
+    with pytest.raises(LogFormatError):
+        read_mcap(damaged, strict=True)
