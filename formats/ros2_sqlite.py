@@ -11,9 +11,11 @@
   ``-journal`` (a recorder stopped inside a write) is copied with it and rolled back there
   (a :class:`~formats.errors.DamagedLogWarning`; ``strict`` refuses it).
 - A truncated or damaged database (shorter than its header says, cut mid-page, or a table
-  read fails): a temporary copy of its whole pages is read in row order up to the first
-  unreadable page, with a :class:`~formats.errors.DamagedLogWarning` saying how much was
-  recovered; ``strict`` refuses it instead.
+  read fails): its topics are read by sqlite from a temporary copy of its whole pages, its
+  messages from the table's leaf pages by :mod:`formats.sqlite_pages` (sqlite's own walk
+  needs the b-tree's interior pages, which lie near the end of the file), in time order,
+  with a :class:`~formats.errors.DamagedLogWarning` saying how much was recovered;
+  ``strict`` refuses it instead.
 """
 
 from __future__ import annotations
@@ -31,8 +33,11 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
+import numpy as np
+
 from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
 from formats.ros2_storage import SQLITE_MAGIC, BagStorage
+from formats.sqlite_pages import LeafScan, read_rows, scan_message_leaves
 
 __all__ = ["SqliteBag", "SqliteConnection", "open_sqlite_bag", "ros2_wal_files"]
 
@@ -106,7 +111,7 @@ class _Storage:
 
     def __init__(self, index: int, db: Path, scratch: Path, *, strict: bool) -> None:
         self.index, self.db = index, db
-        self.recovered: list[tuple[int, int, int, bytes]] | None = None
+        self.recovered: LeafScan | None = None
         self.topics: dict[int, tuple[str, str, str]] = {}
         self.counts: dict[int, int] = {}
         problem = _header_problem(db)
@@ -184,27 +189,34 @@ class _Storage:
         return {int(i): (str(n), str(t), str(f)) for i, n, t, f in rows}
 
     def _recover(self, problem: str) -> None:
-        """Read rows in row order up to the first unreadable page."""
-        rows: list[tuple[int, int, int, bytes]] = []
-        cursor = self.connection.execute(
-            "SELECT timestamp, rowid, topic_id, data FROM messages ORDER BY rowid"
-        )
+        """Read the rows of the table's leaf pages (:mod:`formats.sqlite_pages`)."""
         try:
-            for stamp, rowid, topic, data in cursor:
-                if not (isinstance(stamp, int) and isinstance(data, bytes)):
-                    break
-                rows.append((stamp, rowid, topic, data))
+            roots = [
+                int(root)
+                for name, root in self.connection.execute(
+                    "SELECT name, rootpage FROM sqlite_master"
+                )
+                if name != "messages" and isinstance(root, int)
+            ]
         except sqlite3.DatabaseError:
-            pass  # the first unreadable page: the rows before it are kept
-        rows.sort()
-        self.recovered = rows
-        for _, _, topic, _ in rows:
-            self.counts[topic] = self.counts.get(topic, 0) + 1
-        span = (rows[-1][0] - rows[0][0]) * 1e-9 if rows else 0.0
+            roots = []
+        try:
+            with self.db.open("rb") as stream:
+                scan = scan_message_leaves(stream, self.db.stat().st_size, roots)
+        except OSError as err:
+            raise LogFormatError(f"{self.db}: cannot read ({err.strerror or err})") from err
+        self.recovered = scan
+        topics, counts = np.unique(scan.topics, return_counts=True)
+        self.counts = {int(t): int(n) for t, n in zip(topics, counts, strict=True)}
+        n = scan.stamps.shape[0]
+        span = float(scan.stamps[-1] - scan.stamps[0]) * 1e-9 if n else 0.0
+        missing = int(scan.rowids.max()) - n if n else 0
+        lost = f"; {missing} rows before the last one read are missing" if missing > 0 else ""
+        unread = f"; {scan.dropped} damaged rows dropped" if scan.dropped else ""
         warnings.warn(
-            f"{self.db}: truncated or damaged sqlite database ({problem}); recovered "
-            f"{len(rows)} messages ({span:.1f} s of log) up to the first unreadable page; "
-            "the estimate uses them",
+            f"{self.db}: truncated or damaged sqlite database ({problem}); recovered {n} "
+            f"messages ({span:.1f} s of log) from its table pages{lost}{unread}; the estimate "
+            "uses them",
             DamagedLogWarning,
             stacklevel=2,
         )
@@ -215,10 +227,7 @@ class _Storage:
         if not ids:
             return
         if self.recovered is not None:
-            wanted = set(ids)
-            for stamp, rowid, tid, data in self.recovered:
-                if tid in wanted:
-                    yield stamp, self.index, rowid, self.topics[tid][0], data
+            yield from self._recovered_rows(self.recovered, ids)
             return
         marks = ", ".join("?" * len(ids))
         query = (
@@ -233,6 +242,19 @@ class _Storage:
         except sqlite3.DatabaseError as err:
             raise LogFormatError(
                 f"{self.db}: damaged sqlite database, reading its messages failed ({err})"
+            ) from err
+
+    def _recovered_rows(self, scan: LeafScan, ids: list[int]) -> Iterator[_Row]:
+        try:
+            with self.db.open("rb") as stream:
+                for stamp, rowid, tid, data in read_rows(
+                    stream, self.db.stat().st_size, scan, ids
+                ):
+                    yield stamp, self.index, rowid, self.topics[tid][0], data
+        except (OSError, ValueError) as err:
+            raise LogFormatError(
+                f"{self.db}: damaged sqlite database, a recovered row cannot be read again "
+                f"(the file changed while it was read?): {err}"
             ) from err
 
 

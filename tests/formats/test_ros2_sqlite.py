@@ -317,16 +317,26 @@ def _garbled(raw: bytes, offset: int) -> bytes:
     return raw[:offset] + b"\xa5" * page + raw[offset + page :]
 
 
-def test_damaged_table_page_in_the_middle_keeps_the_rows_before_it(tmp_path, long_db):
+def test_damaged_table_page_in_the_middle_loses_only_its_own_rows(tmp_path, long_db):
     raw = long_db.read_bytes()
+    page = int.from_bytes(raw[16:18], "big")
     leaf = _page_from(raw, len(raw) // 2, 0x0D, b"w0")  # a table leaf with wheel rows
     damaged = tmp_path / "damaged.db3"
     damaged.write_bytes(_garbled(raw, leaf))
-    with pytest.warns(DamagedLogWarning, match="damaged.*malformed.*recovered"):
+    on_page = {int(m[1:]) for m in re.findall(rb"w\d{7}", raw[leaf : leaf + page])}
+    elsewhere = {int(m[1:]) for m in re.findall(rb"w\d{7}", raw[:leaf] + raw[leaf + page :])}
+    assert on_page
+    assert not on_page & elsewhere
+    with sqlite3.connect(long_db) as intact:  # the page's cells, counted by sqlite itself
+        (cells,) = intact.execute(
+            "SELECT ncell FROM dbstat WHERE name = 'messages' AND pageno = ?", (leaf // page + 1,)
+        ).fetchone()
+    intact.close()
+    missing = f"{cells} rows before the last one read are missing"
+    with pytest.warns(DamagedLogWarning, match=f"damaged.*malformed.*recovered.*{missing}"):
         run = read_log(damaged)
-    n = run.ticks.shape[0]
-    assert 0.99 * _wheel_rows_before(raw, leaf) <= n <= _wheel_rows_before(raw, leaf)
-    np.testing.assert_array_equal(run.ticks[:, 0], np.arange(n))
+    np.testing.assert_array_equal(run.ticks[:, 0], sorted(elsewhere))  # in time order
+    assert run.ticks.shape[0] == N_LONG - len(on_page)
     with pytest.raises(LogFormatError, match="damaged"):
         read_log(damaged, strict=True)
 
