@@ -22,7 +22,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from formats.errors import LogFormatError, UnknownColumnWarning
+from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
 from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
 from formats.ros2_mcap import open_mcap_bag
 from formats.ros2_sqlite import open_sqlite_bag, ros2_wal_files
@@ -85,7 +85,15 @@ def _read(
     fmt: str,
     sha: str,
     progress: Progress | None,
+    *,
+    strict: bool,
 ) -> RunLog:
+    """The run of ``reader``'s messages on the mapped topics.
+
+    Outside ``strict``, a message that cannot be decoded (a damaged page or record the
+    storage did not notice) is dropped; one :class:`~formats.errors.DamagedLogWarning` per
+    topic says how many. With ``strict`` the first one is an error.
+    """
     connections = reader.connections
     topics: dict[str, TopicInfo] = {}
     for c in connections:
@@ -93,10 +101,28 @@ def _read(
         count = c.msgcount + (old.count if old else 0)
         topics[c.topic] = TopicInfo(c.topic, normalize_type(c.msgtype), count)
 
+    undecodable: dict[str, tuple[int, str, str]] = {}  # topic: (count, type, first error)
+
+    def decoded(topic: str, msgtype: str, raw: bytes) -> Any:
+        try:
+            return decode(raw, msgtype)
+        except Exception as err:  # rosbags raises several unrelated types
+            if strict:
+                raise LogFormatError(
+                    f"{path}: topic {topic}: cannot decode {msgtype} ({err}); refused (strict)"
+                ) from err
+            count, _, first = undecodable.get(topic, (0, msgtype, str(err)))
+            undecodable[topic] = (count + 1, msgtype, first)
+            return None
+
     def peek(topic: str) -> Any:
         wanted = [c for c in connections if c.topic == topic]
         for con, _, raw in reader.messages(connections=wanted):
-            return decode(raw, con.msgtype)
+            message = decoded(topic, con.msgtype, raw)
+            if message is not None:
+                undecodable.pop(topic, None)  # counted again by the full read
+                return message
+        undecodable.pop(topic, None)
         return None
 
     mapping = resolve_topics(path, list(topics.values()), robot, peek)
@@ -104,17 +130,20 @@ def _read(
     wanted = [c for c in connections if acc.wants(c.topic)]
     total = sum(c.msgcount for c in wanted)
     for done, (con, stamp, raw) in enumerate(reader.messages(connections=wanted), 1):
-        try:
-            message = decode(raw, con.msgtype)
-        except Exception as err:  # rosbags raises several unrelated types
-            raise LogFormatError(
-                f"{path}: topic {con.topic}: cannot decode {con.msgtype} ({err})"
-            ) from err
-        acc.add(con.topic, stamp, message)
+        message = decoded(con.topic, con.msgtype, raw)
+        if message is not None:
+            acc.add(con.topic, stamp, message)
         if progress is not None and done % _PROGRESS_EVERY == 0:
             progress(done, total)
     if progress is not None:
         progress(total, total)
+    for topic, (count, msgtype, first) in sorted(undecodable.items()):
+        warnings.warn(
+            f"{path}: topic {topic}: {count} damaged messages cannot be decoded as {msgtype} "
+            f"(first: {first}); dropped them",
+            DamagedLogWarning,
+            stacklevel=3,
+        )
     return acc.finish(fmt, sha)
 
 
@@ -154,7 +183,14 @@ def read_ros1(
         with path.open("rb") as stream:
             bag = Ros1Bag(path, stream, limits or DEFAULT_LIMITS, Damage(path, strict))
             return _read(
-                path, robot, bag, store.deserialize_ros1, "ros1", sha256_of(path), progress
+                path,
+                robot,
+                bag,
+                store.deserialize_ros1,
+                "ros1",
+                sha256_of(path),
+                progress,
+                strict=strict,
             )
     except LogFormatError:
         raise
@@ -234,16 +270,36 @@ def read_ros2(
     try:
         if storage.storage == "sqlite3" and storage.compression != "file":
             with open_sqlite_bag(path, storage, strict=strict) as bag:
-                return _read(path, robot, bag, store.deserialize_cdr, "ros2", sha, progress)
+                return _read(
+                    path, robot, bag, store.deserialize_cdr, "ros2", sha, progress, strict=strict
+                )
         if storage.storage == "mcap" and not storage.compression:
             with open_mcap_bag(path, storage, strict=strict, limits=limits) as mcap_bag:
-                run = _read(path, robot, mcap_bag, store.deserialize_cdr, "ros2", sha, progress)
+                run = _read(
+                    path,
+                    robot,
+                    mcap_bag,
+                    store.deserialize_cdr,
+                    "ros2",
+                    sha,
+                    progress,
+                    strict=strict,
+                )
                 unchecked = mcap_bag.warn_unchecked
         else:
             from rosbags.rosbag2 import Reader  # noqa: PLC0415
 
             with checkpointed(path) as readable, Reader(readable) as reader:
-                return _read(path, robot, reader, store.deserialize_cdr, "ros2", sha, progress)
+                return _read(
+                    path,
+                    robot,
+                    reader,
+                    store.deserialize_cdr,
+                    "ros2",
+                    sha,
+                    progress,
+                    strict=strict,
+                )
     except LogFormatError:
         raise
     except (MemoryError, OverflowError) as err:  # rosbags reads what a length field says
