@@ -241,8 +241,10 @@ def read_ros2(
 ) -> RunLog:
     """Read a ROS 2 bag folder, or a bare ``.db3`` or ``.mcap`` storage file.
 
-    A truncated or damaged sqlite3 file is read up to its first unreadable page, with a
-    :class:`~formats.errors.DamagedLogWarning`; with ``strict`` it is refused. mcap storage
+    A truncated or damaged sqlite3 file gives the rows of its intact table leaf pages
+    (:mod:`formats.sqlite_pages`), with a :class:`~formats.errors.DamagedLogWarning`; with
+    ``strict`` it is refused. A message that cannot be decoded is dropped with a warning
+    naming its topic (refused with ``strict``). mcap storage
     (one file or a split bag, with or without ``metadata.yaml``) is read by
     :mod:`formats.ros2_mcap` like a bare MCAP file: bounded memory under ``limits``, chunks
     checked against their stored CRC (a damaged chunk is dropped with a warning naming its
