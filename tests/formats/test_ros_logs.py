@@ -356,3 +356,29 @@ def test_inspect_counts_wal_rows(tmp_path, ros2_store):
     assert counts["/wheels"] == expected_ticks().shape[0] + 30
     assert dict(report.messages)["/wheels"] == expected_ticks().shape[0] + 30
     assert any("-wal" in w for w in report.warnings)
+
+
+def test_undecodable_ros1_messages_are_dropped_with_a_warning_unless_strict(tmp_path, ros1_store):
+    from rosbags.rosbag1 import Writer
+
+    from formats.errors import DamagedLogWarning
+
+    path = tmp_path / "garbled.bag"
+    garbled = {5, 6}  # wheel samples whose bytes are nonsense (a string length of 4 GiB)
+    with Writer(path) as writer:
+        cons: dict = {}
+        wheel = 0
+        for topic, msgtype, t, msg in messages(ros1_store):
+            if topic not in cons:
+                cons[topic] = writer.add_connection(topic, msgtype, typestore=ros1_store)
+            raw = ros1_store.serialize_ros1(msg, msgtype)
+            if topic == "/wheels":
+                raw = b"\xff" * len(raw) if wheel in garbled else raw
+                wheel += 1
+            writer.write(cons[topic], t, raw)
+    with pytest.warns(DamagedLogWarning, match="topic /wheels: 2 damaged messages"):
+        run = read_log(path)
+    keep = np.setdiff1d(np.arange(expected_ticks().shape[0]), sorted(garbled))
+    np.testing.assert_array_equal(run.ticks, expected_ticks()[keep])
+    with pytest.raises(LogFormatError, match="topic /wheels: cannot decode"):
+        read_log(path, strict=True)
