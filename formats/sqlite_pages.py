@@ -14,6 +14,7 @@ row id (a stale copy on a free page loses to the first one read).
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Collection, Iterator
 from dataclasses import dataclass
 from typing import BinaryIO
@@ -227,7 +228,7 @@ def scan_message_leaves(stream: BinaryIO, size: int, other_roots: Collection[int
     """
     pages = PageFile(stream, size)
     skip = _other_pages(pages, other_roots)
-    found: dict[int, tuple[int, int, int, int]] = {}
+    columns = [array("q") for _ in range(5)]  # row id, timestamp, topic, page, cell
     dropped = 0
     for number in range(2, pages.count + 1):
         if number in skip:
@@ -243,18 +244,19 @@ def scan_message_leaves(stream: BinaryIO, size: int, other_roots: Collection[int
                 bad += 1
                 continue
             messages_page = True
-            found.setdefault(rowid, (stamp, topic, number, index))
+            for column, value in zip(columns, (rowid, stamp, topic, number, index), strict=True):
+                column.append(value)
         if messages_page:
             dropped += bad
-    rowids = np.fromiter(found.keys(), dtype=np.int64, count=len(found))
-    table = np.array(list(found.values()), dtype=np.int64).reshape(-1, 4)
-    order = np.lexsort((rowids, table[:, 0]))
+    rowids, stamps, topics, numbers, cells_at = (np.frombuffer(c, dtype=np.int64) for c in columns)
+    _, first = np.unique(rowids, return_index=True)  # a row id seen again: the first copy
+    order = first[np.lexsort((rowids[first], stamps[first]))]
     return LeafScan(
-        stamps=table[order, 0],
+        stamps=stamps[order],
         rowids=rowids[order],
-        topics=table[order, 1],
-        pages=table[order, 2],
-        cells=table[order, 3],
+        topics=topics[order],
+        pages=numbers[order],
+        cells=cells_at[order],
         dropped=dropped,
     )
 
