@@ -11,12 +11,13 @@ of a truncated file, resource limits).
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Collection
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from formats.bags import Progress, sha256_of, typestore
-from formats.errors import LogFormatError
+from formats.errors import DamagedLogWarning, LogFormatError
 from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
 from formats.mcap_scan import McapFile
 from formats.ros_common import (
@@ -90,6 +91,7 @@ def read_mcap(
                     channel.topic, normalize_type(channel.schema), total
                 )
             decoders: dict[int, Any] = {}
+            undecodable: dict[str, tuple[int, str]] = {}  # topic: (count, first error)
 
             def decode(cid: int, data: bytes) -> Any:
                 channel = log.channels[cid]
@@ -103,17 +105,26 @@ def read_mcap(
                     )
                 try:
                     return decoders[cid](data)
-                except Exception as err:
-                    raise LogFormatError(
-                        f"{path}: topic {channel.topic}: cannot decode message ({err})"
-                    ) from err
+                except Exception as err:  # the decoders raise several unrelated types
+                    if strict:
+                        raise LogFormatError(
+                            f"{path}: topic {channel.topic}: cannot decode message ({err}); "
+                            "refused (strict)"
+                        ) from err
+                    count, first = undecodable.get(channel.topic, (0, str(err)))
+                    undecodable[channel.topic] = (count + 1, first)
+                    return None
 
             def ids(topics: Collection[str]) -> set[int]:
                 return {cid for cid, c in log.channels.items() if c.topic in topics}
 
             def peek(topic: str) -> Any:
                 for cid, _, data in log.messages(ids([topic])):
-                    return decode(cid, data)
+                    message = decode(cid, data)
+                    if message is not None:
+                        undecodable.pop(topic, None)  # counted again by the full read
+                        return message
+                undecodable.pop(topic, None)
                 return None
 
             mapping = resolve_topics(path, list(info.values()), robot, peek)
@@ -121,7 +132,9 @@ def read_mcap(
             wanted = ids([t for t in info if acc.wants(t)])
             total = sum(log.counts.get(cid, 0) for cid in wanted)
             for done, (cid, log_time, data) in enumerate(log.messages(wanted), 1):
-                acc.add(log.channels[cid].topic, log_time, decode(cid, data))
+                message = decode(cid, data)
+                if message is not None:
+                    acc.add(log.channels[cid].topic, log_time, message)
                 if progress is not None and done % 2000 == 0:
                     progress(done, total)
             if progress is not None:
@@ -134,6 +147,13 @@ def read_mcap(
         raise LogFormatError(
             f"{path}: cannot read MCAP ({type(err).__name__}: {err}); the file may be damaged"
         ) from err
+    for topic, (count, first) in sorted(undecodable.items()):
+        warnings.warn(
+            f"{path}: topic {topic}: {count} damaged messages cannot be decoded (first: "
+            f"{first}); dropped them",
+            DamagedLogWarning,
+            stacklevel=2,
+        )
     run = acc.finish("mcap", sha256_of(path))
     damage.unchecked_chunks("MCAP")
     return run

@@ -382,3 +382,38 @@ def test_undecodable_ros1_messages_are_dropped_with_a_warning_unless_strict(tmp_
     np.testing.assert_array_equal(run.ticks, expected_ticks()[keep])
     with pytest.raises(LogFormatError, match="topic /wheels: cannot decode"):
         read_log(path, strict=True)
+
+
+def test_undecodable_bare_mcap_messages_are_dropped_with_a_warning_unless_strict(
+    tmp_path, ros2_store
+):
+    """The bare MCAP reader follows the same rule as the bag readers (CRCs intact, the
+    message bytes themselves nonsense: what a buggy publisher or recorder leaves)."""
+    from mcap.writer import CompressionType, Writer
+
+    from formats.errors import DamagedLogWarning
+
+    path = tmp_path / "garbled.mcap"
+    garbled = {5, 6}
+    with path.open("wb") as stream:
+        writer = Writer(stream, compression=CompressionType.ZSTD)
+        writer.start(profile="ros2", library="test")
+        channels: dict = {}
+        wheel = 0
+        for topic, msgtype, t, msg in messages(ros2_store):
+            if topic not in channels:
+                text, _ = ros2_store.generate_msgdef(msgtype, ros_version=2)
+                schema = writer.register_schema(msgtype, "ros2msg", text.encode())
+                channels[topic] = writer.register_channel(topic, "cdr", schema)
+            raw = bytes(ros2_store.serialize_cdr(msg, msgtype))
+            if topic == "/wheels":
+                raw = raw[:4] + b"\xff" * (len(raw) - 4) if wheel in garbled else raw
+                wheel += 1
+            writer.add_message(channels[topic], t, raw, t)
+        writer.finish()
+    with pytest.warns(DamagedLogWarning, match="topic /wheels: 2 damaged messages"):
+        run = read_log(path)
+    keep = np.setdiff1d(np.arange(expected_ticks().shape[0]), sorted(garbled))
+    np.testing.assert_array_equal(run.ticks, expected_ticks()[keep])
+    with pytest.raises(LogFormatError, match="topic /wheels: cannot decode"):
+        read_log(path, strict=True)
