@@ -17,12 +17,11 @@ import math
 import numpy as np
 import pytest
 
-from calib.extract import adaptation_inputs
+from calib.extract import adaptation_inputs, sonar_orientations
 from calib.replaying import replay_variants
-from calib.robot_config import filter_config, mrac_config, robot_from_sim
+from calib.robot_config import mrac_config, robot_from_sim
 from calib.simulation import run_log_from_sim
 from calib.variants import parse_variant, robot_for
-from replay.sonar import orientation_series
 from tests.calib.conftest import simulate_wall
 
 
@@ -33,16 +32,9 @@ def _reference(run, robot, allowed, gamma, gamma_p):
     du1 = rim * np.diff(ticks, axis=0).sum(axis=1) / robot.wheelbase  # over [t_j, t_j+1)
     c = run.gains
     p_rec = (c[:-1, 0] - c[:-1, 1]) / (c[:-1, 0] + c[:-1, 1])
-    s = robot.sonar
-    series = orientation_series(
-        run.seconds(run.sonar_front.time_ns),
-        run.sonar_front.range_m,
-        run.seconds(run.sonar_rear.time_ns),
-        run.sonar_rear.range_m,
-        filter_config(robot),
-        s.separation,
-        s.wall_side,
-    )
+    # The orientations themselves are the sonar filter's (tested in tests/replay/test_sonar.py);
+    # what this reference re-derives is everything the replay does with them.
+    series = sonar_orientations(run, robot)
     rows_all = np.searchsorted(t, series.time - 1e-9)  # measurement times are sample times
     valid = np.isfinite(series.theta)
     mean_time = 0.5 * (series.front_mean + series.rear_mean)
