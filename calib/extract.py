@@ -124,49 +124,43 @@ def unexplained_turn(run: RunLog, robot: Robot) -> FloatArray:
     return np.concatenate([[0.0], np.cumsum(step[:, 1] - step[:, 0] - p_rec * step.sum(1))])
 
 
-def _turned_since_previous(
-    run: RunLog, robot: Robot, times: FloatArray, valid: BoolArray
-) -> BoolArray:
-    """Per valid measurement: whether the robot was turned since the previous valid one.
+def _interval_turns(run: RunLog, excess: FloatArray, times: FloatArray) -> FloatArray:
+    """How much the robot was turned in each interval between measurements (valid or not).
 
-    With commands, a turn is any command sample whose turn ratio exceeds the segment test's
-    (a commanded turn, an arc, a wall follower's correction). Without commands, the encoders
-    tell: over the interval between two measurements (valid or not), the encoder heading
-    change beyond what the recorded gains explain, ``(ds^R - ds^L)/b - p_rec (ds^L + ds^R)/b``,
-    exceeds :data:`TURN_COUNTS` counts of one wheel (a tracked straight line leaves it within
-    a count or two; the drift this tool estimates is invisible to the encoders).
+    With commands: the number of command samples whose turn ratio exceeds the segment test's
+    (a commanded turn, an arc, a wall follower's correction). Without commands: the encoder
+    heading change beyond what the recorded gains explain (``excess``, cumulative counts of one
+    wheel per sample, :func:`unexplained_turn`), in counts. The first interval starts at the
+    first sample.
     """
     t = run.time
-    stops = np.searchsorted(t, times, side="left")
     if run.commands is not None:
-        turning = turning_samples(COMMAND_TEST, run.commands).astype(np.int64)
-        done = np.concatenate([[0], np.cumsum(turning)])
-        at = done[np.minimum(stops, t.size)]
-    else:
-        excess = unexplained_turn(run, robot)
-        at_time = np.interp(times, t, excess)
-        bounds = np.concatenate([[excess[0]], at_time])
-        turned = np.abs(np.diff(bounds)) > TURN_COUNTS
-        at = np.cumsum(turned)
+        stops = np.minimum(np.searchsorted(t, times, side="left"), t.size)
+        done = np.concatenate([[0], np.cumsum(turning_samples(COMMAND_TEST, run.commands))])
+        return np.diff(np.concatenate([[0], done[stops]])).astype(np.float64)
+    return np.abs(np.diff(np.concatenate([[excess[0]], np.interp(times, t, excess)])))
+
+
+def _turned_since_previous(run: RunLog, turns: FloatArray, valid: BoolArray) -> BoolArray:
+    """Per valid measurement: whether the robot was turned since the previous valid one.
+
+    A turn is any turning command sample; without commands, an interval whose encoder heading
+    change beyond the gains in force exceeds :data:`TURN_COUNTS` counts of one wheel (a tracked
+    straight line leaves it within a count or two; the drift this tool estimates is invisible
+    to the encoders).
+    """
+    turned = turns > (0.0 if run.commands is not None else TURN_COUNTS)
+    at = np.cumsum(turned)
     index = np.flatnonzero(valid)
     since = np.concatenate([[0], at[index[:-1]]]) if index.size else np.zeros(0, np.int64)
     return np.asarray(at[index] - since > 0, dtype=bool)
 
 
-def _turning_share(run: RunLog, robot: Robot, times: FloatArray) -> float:
-    """Share of the intervals between measurements in which the robot was turned."""
-    if times.size == 0:
+def _turning_share(run: RunLog, turns: FloatArray) -> float:
+    """Share of the intervals between measurements in which the robot was turned at all."""
+    if turns.size == 0:
         return 0.0
-    t = run.time
-    stops = np.minimum(np.searchsorted(t, times, side="left"), t.size)
-    if run.commands is not None:
-        done = np.concatenate([[0], np.cumsum(turning_samples(COMMAND_TEST, run.commands))])
-        turned = np.diff(np.concatenate([[0], done[stops]])) > 0
-    else:
-        excess = unexplained_turn(run, robot)
-        bounds = np.concatenate([[excess[0]], np.interp(times, t, excess)])
-        turned = np.abs(np.diff(bounds)) > TURN_QUANTUM
-    return float(np.mean(turned))
+    return float(np.mean(turns > (0.0 if run.commands is not None else TURN_QUANTUM)))
 
 
 def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 1) -> Extraction:
@@ -202,13 +196,15 @@ def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 
     # The desired heading follows what the robot was told to turn: the encoders' heading
     # change beyond the gains in force (0 on a tracked straight line, the turn of a steering
     # correction however small or frequent). Removed from the orientations the estimate fits.
-    told = np.interp(mean_time, t, unexplained_turn(run, robot)) * rim / b
+    excess = unexplained_turn(run, robot)
+    told = np.interp(mean_time, t, excess) * rim / b
     corrected = corrected - told
     # Each valid measurement's step covers the interval since the previous measurement,
     # valid or discarded (a discarded one only skips its own step), as in the simulator.
     previous = np.concatenate([[np.nan], when[:-1]])[valid]
-    restart = _turned_since_previous(run, robot, series.time, valid)
-    turning_share = _turning_share(run, robot, series.time)
+    turns = _interval_turns(run, excess, series.time)
+    restart = _turned_since_previous(run, turns, valid)
+    turning_share = _turning_share(run, turns)
     when, theta = when[valid], theta[valid]
     counts = np.column_stack([np.interp(when, t, ticks[:, i]) for i in (0, 1)])
     counts_prev = np.column_stack([np.interp(previous, t, ticks[:, i]) for i in (0, 1)])
