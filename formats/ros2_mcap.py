@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 from formats.errors import LogFormatError
 from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
 from formats.mcap_scan import McapFile
+from formats.ros2_storage import require_cdr
 from formats.ros_common import normalize_type
 
 if TYPE_CHECKING:
@@ -98,12 +99,7 @@ class McapBag:
                 (strict) a damaged chunk.
         """
         chosen = connections or self.connections
-        for c in chosen:
-            if c.serialization_format != "cdr":
-                raise LogFormatError(
-                    f"{self.path}: topic {c.topic}: message encoding "
-                    f"{c.serialization_format!r} is not supported (cdr)"
-                )
+        require_cdr(self.path, chosen)
         by_name = {c.topic: c for c in self.connections}
         names = {c.topic for c in chosen}
         streams = [self._stream(i, log, names) for i, (log, _) in enumerate(self._files)]

@@ -36,7 +36,7 @@ from urllib.parse import quote
 import numpy as np
 
 from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
-from formats.ros2_storage import SQLITE_MAGIC, BagStorage
+from formats.ros2_storage import SQLITE_MAGIC, BagStorage, require_cdr
 from formats.sqlite_pages import LeafScan, read_rows, scan_message_leaves
 
 __all__ = ["SqliteBag", "SqliteConnection", "open_sqlite_bag", "ros2_wal_files"]
@@ -313,12 +313,7 @@ class SqliteBag:
             LogFormatError: A database read fails, or a wanted topic is not CDR.
         """
         chosen = connections or self.connections
-        for c in chosen:
-            if c.serialization_format != "cdr":
-                raise LogFormatError(
-                    f"{self.path}: topic {c.topic}: serialization format "
-                    f"{c.serialization_format!r} is not supported (cdr)"
-                )
+        require_cdr(self.path, chosen)
         by_name = {c.topic: c for c in self.connections}
         names = {c.topic for c in chosen}
         streams = [storage.rows(names) for storage in self._storages]

@@ -7,13 +7,14 @@ files are its storage, in name order; a bare file is sqlite3 when its bytes say 
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path, PurePath
 from typing import Any
 
 from formats.errors import LogFormatError
 
-__all__ = ["SQLITE_MAGIC", "BagStorage", "bag_storage"]
+__all__ = ["SQLITE_MAGIC", "BagStorage", "bag_storage", "require_cdr"]
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
@@ -99,3 +100,21 @@ def bag_storage(path: Path) -> BagStorage:
     if dbs:
         return BagStorage("sqlite3", tuple(dbs))
     return BagStorage("mcap", tuple(sorted(path.glob("*.mcap"))))
+
+
+def require_cdr(path: Path, connections: Iterable[Any]) -> None:
+    """Refuse topics of a ROS 2 bag whose messages are not CDR (the only encoding read).
+
+    Args:
+        path: The bag (for the message).
+        connections: Connections with ``topic`` and ``serialization_format``.
+
+    Raises:
+        LogFormatError: A connection's serialization format is not ``cdr``.
+    """
+    for c in connections:
+        if c.serialization_format != "cdr":
+            raise LogFormatError(
+                f"{path}: topic {c.topic}: serialization format "
+                f"{c.serialization_format!r} is not supported (cdr)"
+            )
