@@ -62,6 +62,10 @@ class CheckLimits:
         min_turn: Smallest encoder heading change of an interval used in the sign test (rad).
         turn_scale: Plausible share of the robot's turns the sonar heading follows (1 with the
             right ``sonar.separation``; staggered firing lowers it by ``v dt / s``).
+        z_scale: Standard errors by which the share must lie outside ``turn_scale`` to fire
+            (the band itself already leaves a margin, so fewer than ``z``).
+        min_scale_turn: Smallest range of the encoders' unexplained heading (rad) over the
+            run for the scale test against them: the robot must really have turned.
     """
 
     max_speed: float = 5.0
@@ -72,7 +76,9 @@ class CheckLimits:
     min_readings: int = 20
     z: float = 5.0
     min_turn: float = 0.01
-    turn_scale: tuple[float, float] = (0.8, 1.25)
+    turn_scale: tuple[float, float] = (0.9, 1.1)
+    z_scale: float = 3.0
+    min_scale_turn: float = 0.05
 
 
 def _names(run: RunLog, role: str, csv: str) -> str:
@@ -339,7 +345,7 @@ def _heading_sign(run: RunLog, robot: Robot, lim: CheckLimits) -> str | None:
     heading_enc = np.interp(when, t, unexplained_turn(run, robot)) * rim / robot.wheelbase
     travel = np.interp(when, t, centre) / robot.wheelbase
     slope, se = _regress([heading_enc, travel], theta)
-    reference = "the encoders"
+    reference, turned = "the encoders", float(np.ptp(heading_enc))
     if run.truth is not None:
         heading_truth = np.interp(when, t, np.unwrap(run.truth[:, 2]))
         found = _encoders_against_truth(run, heading_enc, travel, heading_truth, lim)
@@ -348,12 +354,20 @@ def _heading_sign(run: RunLog, robot: Robot, lim: CheckLimits) -> str | None:
         by_truth = _regress([heading_truth], theta)
         if _significance(*by_truth, lim) != 0:
             (slope, se), reference = by_truth, "the ground truth"
+            turned = math.inf  # a ground truth has no quantisation noise to dilute it
     turn = _significance(slope, se, lim)
     low, high = lim.turn_scale
-    if turn >= 0 and (slope + lim.z * se < low or slope - lim.z * se > high):
+    # Only real turns tell the scale: on a straight run the encoders' unexplained heading is
+    # quantisation noise, which dilutes the slope toward 0 (errors in the regressor).
+    if (
+        turn >= 0
+        and turned > lim.min_scale_turn
+        and (slope + lim.z_scale * se < low or slope - lim.z_scale * se > high)
+    ):
         return (
             f"{_source(run)}: the sonar heading follows {slope:.2f} of the turns {reference} "
-            f"show (expected 1): stuck or flickering sonars, or robot file key "
+            f"{'shows' if reference == 'the ground truth' else 'show'} (expected 1): stuck or "
+            "flickering sonars, or robot file key "
             f"sonar.separation ({s.separation:g} m) wrong"
         )
     if trend < 0:

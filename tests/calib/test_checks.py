@@ -233,3 +233,32 @@ def test_a_wrong_sonar_separation_is_caught_where_the_robot_turns(runs):
 def test_counts_per_rev_ten_percent_off_either_way_against_the_ground_truth(runs, counts):
     run, robot = runs["steer"]
     _fails(run, replace(robot, encoder_counts_per_rev=counts), "columns x/y/theta", f"({counts})")
+
+
+@pytest.mark.parametrize("factor", [1.2, 1 / 1.2])
+def test_a_sonar_separation_20_percent_off_is_caught_where_the_robot_turns(factor):
+    """Found by hand: 0.6 m for a true 0.5 m gave a converged c_right 18 % short on c - 1.
+    atan((r_r - r_f) / s') reads s / s' of every turn (1/1.2 = 0.83 or 1.2). Six corrections
+    (60 m) pin the share to a few percent; two (30 m) do not."""
+    steering = SteeringConfig(every=10.0)
+    config = replace(wall_config(1.004, adapt=False), steering=steering)
+    result = simulate(config, (straight(60.0, 0.4),), 2)
+    run, robot = run_log_from_sim(result), robot_from_sim(result.config)
+    wrong = replace(robot, sonar=replace(robot.sonar, separation=factor * robot.sonar.separation))
+    for variant in (run, replace(run, truth=None)):
+        message = _fails(variant, wrong, "sonar.separation")
+        share = float(message.split("follows ")[1].split()[0])
+        assert share == pytest.approx(1 / factor, abs=0.03)
+
+
+def test_a_wrong_sonar_separation_on_a_straight_run_is_a_blind_spot(runs):
+    """Without turns nothing contradicts it: the heading reads s / s' of the truth, and so does
+    the drift, hence c - 1 (documented as a blind spot; steering corrections reveal it)."""
+    from calib.estimate import estimate_gains
+
+    run, robot = runs["drift"]
+    wrong = replace(robot, sonar=replace(robot.sonar, separation=0.6))
+    check_run(replace(run, truth=None), wrong)
+    right = estimate_gains(run, robot).c_right - 1
+    scaled = estimate_gains(run, wrong).c_right - 1
+    assert scaled / right == pytest.approx(0.5 / 0.6, rel=0.05)
