@@ -1,5 +1,9 @@
 """Importers, writers and gain files (bytes <-> canonical run model)."""
 
+from formats.absolute import (
+    KINDS,
+    AbsoluteSeries,
+)
 from formats.atomic import (
     atomic_write,
 )
@@ -11,6 +15,11 @@ from formats.bags import (
     sha256_of,
     write_ros1,
     write_ros2,
+)
+from formats.channels import (
+    ImuChannel,
+    PoseChannel,
+    ScanChannel,
 )
 from formats.csv_log import (
     CSV_COLUMNS,
@@ -66,6 +75,10 @@ from formats.robot import (
     AdaptationParams,
     CrossCouplingParams,
     DriveParams,
+    HeadingParams,
+    ImuParams,
+    LaserParams,
+    PoseParams,
     RecordedGains,
     Robot,
     SonarParams,
@@ -84,10 +97,12 @@ from formats.run import (
 __all__ = [
     "CSV_COLUMNS",
     "DEFAULT_LIMITS",
+    "KINDS",
     "MULTIPLIER_KEYS",
     "READERS",
     "ROS1_RANGE",
     "WRITERS",
+    "AbsoluteSeries",
     "AdaptationParams",
     "CrossCouplingParams",
     "DamagedLogWarning",
@@ -96,10 +111,16 @@ __all__ = [
     "FormatError",
     "GainFile",
     "GainFileError",
+    "HeadingParams",
+    "ImuChannel",
+    "ImuParams",
+    "LaserParams",
     "LogFormatError",
     "LogInspection",
     "Multipliers",
     "OutputError",
+    "PoseChannel",
+    "PoseParams",
     "ReadLimits",
     "RecordedGains",
     "Robot",
@@ -107,6 +128,7 @@ __all__ = [
     "RunLog",
     "RunMetadata",
     "RunModelError",
+    "ScanChannel",
     "SonarChannel",
     "SonarParams",
     "TopicSummary",

@@ -22,6 +22,10 @@ __all__ = [
     "AdaptationParams",
     "CrossCouplingParams",
     "DriveParams",
+    "HeadingParams",
+    "ImuParams",
+    "LaserParams",
+    "PoseParams",
     "RecordedGains",
     "Robot",
     "SonarParams",
@@ -85,6 +89,63 @@ class SonarParams:
     filter_threshold: float = _f(0.01, "largest spread of kept readings, m", _NON_NEGATIVE)
     filter_min_readings: int = _f(4, "fewest readings kept, else discard", _POSITIVE)
     readings_per_measurement: int = _f(10, "readings per sonar per orientation", _POSITIVE)
+    mount_offset: float = _f(
+        0.0, "lateral offset of the sonar faces from the centre line towards the wall, m"
+    )
+
+
+@dataclass(frozen=True)
+class HeadingParams:
+    """Which source gives the absolute heading (sonars, laser, IMU or pose topic)."""
+
+    topic: str | None = _f(
+        None,
+        "heading reference topic: LaserScan, Imu, PoseStamped or Odometry "
+        "(null: the two sonars, else the only LaserScan, Imu or PoseStamped; "
+        "Odometry only when named)",
+    )
+
+
+@dataclass(frozen=True)
+class LaserParams:
+    """Mounting pose of the laser on the robot and the wall-line fit."""
+
+    x: float = _f(0.0, "laser origin ahead of the robot centre, m")
+    y: float = _f(0.0, "laser origin left of the robot centre, m")
+    yaw: float = _f(0.0, "laser yaw on the robot (counter-clockwise), rad")
+    sector_min: float | None = _f(
+        None, "first beam angle of the wall sector in the robot frame, rad (null: side)"
+    )
+    sector_max: float | None = _f(
+        None, "last beam angle of the wall sector in the robot frame, rad (null: side)"
+    )
+    inlier_threshold: float = _f(0.03, "RANSAC inlier distance from the wall line, m", _POSITIVE)
+    min_inliers: int = _f(10, "fewest inlier beams for a wall fit, else no measurement", _POSITIVE)
+
+
+@dataclass(frozen=True)
+class ImuParams:
+    """Mounting rotation of the IMU (keyed by the messages' frame_id)."""
+
+    frame_id: str | None = _f(None, "frame_id the mounting applies to (null: any)")
+    roll: float = _f(0.0, "IMU frame roll on the robot, rad")
+    pitch: float = _f(0.0, "IMU frame pitch on the robot, rad")
+    yaw: float = _f(0.0, "IMU frame yaw on the robot, rad")
+    orientation: str = _f(
+        "auto",
+        "yaw from the orientation quaternion when present (auto) or always from the gyro",
+        choices=("auto", "gyro"),
+    )
+
+
+@dataclass(frozen=True)
+class PoseParams:
+    """An external pose reference (motion capture, scan matching)."""
+
+    use_position: bool = _f(False, "the position is usable (fixes the absolute scale)")
+    position_sigma: float | None = _f(
+        None, "position noise, m (null: estimated from the residuals)", _POSITIVE
+    )
 
 
 @dataclass(frozen=True)
@@ -140,6 +201,10 @@ class Robot:
     drive: DriveParams = _section(DriveParams, "drive loops")
     cross_coupling: CrossCouplingParams = _section(CrossCouplingParams, "cross-coupling PI")
     sonar: SonarParams = _section(SonarParams, "side sonars and reading filter")
+    heading: HeadingParams = _section(HeadingParams, "heading reference source")
+    laser: LaserParams = _section(LaserParams, "laser mounting and wall fit")
+    imu: ImuParams = _section(ImuParams, "IMU mounting")
+    pose: PoseParams = _section(PoseParams, "external pose reference")
     wheels: WheelsParams = _section(WheelsParams, "wheel encoders in ROS logs")
     topics: TopicsParams = _section(TopicsParams, "other topics in ROS logs")
     adaptation: AdaptationParams = _section(AdaptationParams, "adaptation law")
@@ -159,6 +224,10 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
         if type(None) in options:
             return None
         raise RobotFileError(f"{where}: a value is required")
+    if bool in options:
+        if not isinstance(value, bool):
+            raise RobotFileError(f"{where}: expected true or false, got {value!r}")
+        return value
     if float in options:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise RobotFileError(f"{where}: expected a number, got {value!r}")
@@ -263,6 +332,8 @@ def load_robot(path: Path) -> Robot:
 def _scalar(value: Any) -> str:
     if value is None:
         return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
     if isinstance(value, float):
         return repr(value)
     if isinstance(value, str) and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", value):

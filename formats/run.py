@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from formats.channels import ImuChannel, PoseChannel, ScanChannel
 from formats.errors import RunModelError
 
 if TYPE_CHECKING:
@@ -109,6 +110,9 @@ class RunLog:
             or None when the log does not carry them.
         truth: Ground-truth pose ``(x, y, theta)`` (m, m, rad), shape ``(n, 3)``, or None.
         odometry: Onboard odometry pose (m, m, rad), shape ``(n, 3)``, or None.
+        scan: Laser scans of the heading source, or None.
+        imu: IMU messages of the heading source, or None.
+        reference: External pose reference of the heading source (its own stamps), or None.
         metadata: Source and robot description.
     """
 
@@ -120,6 +124,9 @@ class RunLog:
     gains: FloatArray | None = None
     truth: FloatArray | None = None
     odometry: FloatArray | None = None
+    scan: ScanChannel | None = None
+    imu: ImuChannel | None = None
+    reference: PoseChannel | None = None
     metadata: RunMetadata = field(default_factory=RunMetadata)
 
     def __post_init__(self) -> None:
