@@ -13,18 +13,21 @@ import numpy as np
 from calib.errors import CalibError
 from calib.robot_config import robot_from_sim, sim_config
 from formats.atomic import atomic_write, output_folder
+from formats.channels import ImuChannel, PoseChannel, ScanChannel
 from formats.errors import OutputError
 from formats.registry import write_log
 from formats.robot import Robot, robot_yaml
 from formats.run import RunLog, RunMetadata, SonarChannel
 from replay.scenarios import Scenario, ScenarioRuns, run_scenario, wall_config
-from replay.simulator import SimResult
+from replay.sensors import ImuConfig, LaserConfig, PoseReferenceConfig
+from replay.simulator import SimConfig, SimResult
 from replay.steering import SteeringConfig
 
 __all__ = [
     "RunSummary",
     "SimulationReport",
     "run_log_from_sim",
+    "sim_robot",
     "simulate_scenario",
     "write_simulated_log",
 ]
@@ -72,25 +75,47 @@ def simulate_scenario(
     adapt: bool = True,
     robot: Robot | None = None,
     steering: SteeringConfig | None = None,
+    laser: LaserConfig | None = None,
+    imu: ImuConfig | None = None,
+    pose_reference: PoseReferenceConfig | None = None,
 ) -> SimulationReport:
     """Run ``scenario`` (see :func:`replay.scenarios.run_scenario`) and summarise each run.
 
-    ``robot`` replaces the default robot's nominal parameters (wall and square scenarios).
+    ``robot`` replaces the default robot's nominal parameters (wall, square and legs
+    scenarios), and its ``laser`` and ``imu`` mountings those of ``laser`` and ``imu``.
     ``steering`` adds the outer wall-following loop (:mod:`replay.steering`) to a ``wall`` run.
+    ``laser``, ``imu`` and ``pose_reference`` add those sensors to every run of the scenario.
 
     Raises:
-        CalibError: ``steering`` for another scenario than ``wall``.
+        CalibError: ``steering`` for another scenario than ``wall``; sensors for
+            ``paper-fig13``.
     """
+    which = Scenario(scenario)
     wall = sim_config(robot, ratio, adapt, wall_config(ratio)) if robot is not None else None
     if steering is not None:
-        if Scenario(scenario) is not Scenario.WALL:
+        if which is not Scenario.WALL:
             raise CalibError("steering corrections (--steer-every) apply to the wall scenario")
         wall = replace(wall if wall is not None else wall_config(ratio), steering=steering)
+    if laser is not None or imu is not None or pose_reference is not None:
+        if which is Scenario.PAPER_FIG13:
+            raise CalibError("the laser, IMU and pose sensors apply to wall, square and legs")
+        if robot is not None:
+            mount = robot.laser
+            laser = replace(laser, x=mount.x, y=mount.y, yaw=mount.yaw) if laser else None
+            axes = robot.imu
+            imu = replace(imu, roll=axes.roll, pitch=axes.pitch, yaw=axes.yaw) if imu else None
+        wall = replace(
+            wall if wall is not None else wall_config(ratio),
+            laser=laser,
+            imu=imu,
+            pose_reference=pose_reference,
+        )
     runs = run_scenario(
         scenario, ratio=ratio, distance=distance, seed=seed, adapt=adapt, wall=wall
     )
     labels = {
         Scenario.WALL: ("", f"wall run, adaptation {'on' if adapt else 'off'}"),
+        Scenario.LEGS: ("", "legs run, fixed gains"),
         Scenario.PAPER_FIG13: ("A: without adaptation", "B: with adaptation"),
         Scenario.SQUARE: ("square without compensation", "square with the calibrated gain"),
     }[runs.scenario]
@@ -118,11 +143,63 @@ def simulate_scenario(
     return SimulationReport(runs=runs, summaries=tuple(summaries), ratio=ratio, seed=seed)
 
 
+def sim_robot(config: SimConfig) -> Robot:
+    """The robot description of a simulated run, sensor mountings included.
+
+    :func:`calib.robot_config.robot_from_sim` with the laser's and the IMU's mountings when
+    the run has them.
+    """
+    robot = robot_from_sim(config)
+    if config.laser is not None:
+        laser = config.laser
+        robot = replace(robot, laser=replace(robot.laser, x=laser.x, y=laser.y, yaw=laser.yaw))
+    if config.imu is not None:
+        imu = config.imu
+        robot = replace(robot, imu=replace(robot.imu, roll=imu.roll, pitch=imu.pitch, yaw=imu.yaw))
+    return robot
+
+
+def _channels(
+    result: SimResult,
+) -> tuple[ScanChannel | None, ImuChannel | None, PoseChannel | None]:
+    """The run's laser, IMU and pose reference as raw channels, stamped like the encoders."""
+    scan = imu = reference = None
+    if result.scan is not None:
+        s = result.scan
+        k = s.time.size
+        scan = ScanChannel(
+            time_ns=np.round(s.time * 1e9).astype(np.int64),
+            angle_min=np.full(k, s.angle_min),
+            angle_increment=np.full(k, s.angle_increment),
+            ranges=s.ranges,
+            range_min=np.full(k, s.range_min),
+            range_max=np.full(k, s.range_max),
+            frame_id="laser",
+        )
+    if result.imu is not None:
+        imu = ImuChannel(
+            time_ns=np.round(result.imu.time * 1e9).astype(np.int64),
+            orientation=result.imu.orientation,
+            angular_velocity=result.imu.angular_velocity,
+            frame_id="imu_link",
+        )
+    if result.reference is not None:
+        reference = PoseChannel(
+            time_ns=np.round(result.reference.time * 1e9).astype(np.int64),
+            pose=result.reference.pose,
+            frame_id="map",
+        )
+    return scan, imu, reference
+
+
 def run_log_from_sim(result: SimResult, source: str | None = None) -> RunLog:
     """A simulated run as a recorded log: what the robot's own sensors and controller saw.
 
     Sonar readings are stamped with the control sample at which they were taken; readings
     after the last sample are dropped. Gains are the encoder compensation gains in force.
+    The laser, IMU and pose reference (when simulated) fill ``scan``, ``imu`` and
+    ``reference``, stamped at their control samples (frames ``laser``, ``imu_link``, ``map``);
+    the metadata's robot is :func:`sim_robot`.
     """
     time_ns = np.round(result.time * 1e9).astype(np.int64)
     period_ns = round(result.config.drive.period * 1e9)
@@ -133,6 +210,7 @@ def run_log_from_sim(result: SimResult, source: str | None = None) -> RunLog:
         rows = np.round(stamp / period_ns).astype(np.int64)
         keep = rows < time_ns.size
         channels.append(SonarChannel(time_ns[rows[keep]], result.sonar.range[mine][keep]))
+    scan, imu, reference = _channels(result)
     return RunLog(
         time_ns=time_ns,
         ticks=result.counts,
@@ -141,7 +219,10 @@ def run_log_from_sim(result: SimResult, source: str | None = None) -> RunLog:
         commands=result.commands,
         gains=result.compensation,
         truth=result.pose,
-        metadata=RunMetadata(source=source, robot=robot_from_sim(result.config), fmt="sim"),
+        scan=scan,
+        imu=imu,
+        reference=reference,
+        metadata=RunMetadata(source=source, robot=sim_robot(result.config), fmt="sim"),
     )
 
 
@@ -166,7 +247,7 @@ def write_simulated_log(
             failed run leaves neither file nor the folders it created.
     """
     main = report.runs.main
-    description = robot if robot is not None else robot_from_sim(main.config)
+    description = robot if robot is not None else sim_robot(main.config)
     robot_path = None if robot is not None else output.with_name(f"{output.stem}.robot.yaml")
     log_existed = os.path.lexists(output)
     with output_folder(output.parent, output):

@@ -1,4 +1,7 @@
-"""Named scenarios: ``wall`` (straight wall run), ``square`` (Fig. 17), ``paper-fig13`` (§6.1).
+"""Named scenarios: ``wall``, ``square`` (Fig. 17), ``paper-fig13`` (§6.1) and ``legs``.
+
+``wall`` is a straight wall run; ``legs`` drives straight legs with turns in place and stops,
+for IMU and pose-reference runs.
 
 Defaults describe a LabMate-like robot (paper §6.2): 0.52 m wheelbase, 152 mm wheels,
 2000 counts/rev, 10 ms control period, two left sonars 0.5 m apart 0.9 m from the wall.
@@ -11,13 +14,14 @@ from dataclasses import dataclass, replace
 from enum import StrEnum
 
 from replay.mrac import AdaptationLaw, MracConfig
-from replay.path import Segment, square_path, straight
+from replay.path import Segment, square_path, straight, turn
 from replay.plant import OrientationErrorModel, PlantConfig
 from replay.simulator import NominalRobot, OrientationSource, SimConfig, SimResult, simulate
 
 __all__ = [
     "Scenario",
     "ScenarioRuns",
+    "legs_path",
     "run_scenario",
     "true_diameters",
     "wall_config",
@@ -26,6 +30,9 @@ __all__ = [
 WALL_SPEED = 0.4  # m/s
 SQUARE_SIDE = 2.0  # m
 TURN_SPEED = 0.15  # m/s wheel rim speed in turns in place
+LEG_LENGTH = 3.0  # m
+LEG_SPEEDS = (0.4, 0.2)  # m/s, alternating
+LEG_DWELL = 2.0  # s standing still before each segment
 
 
 class Scenario(StrEnum):
@@ -34,6 +41,7 @@ class Scenario(StrEnum):
     WALL = "wall"
     SQUARE = "square"
     PAPER_FIG13 = "paper-fig13"
+    LEGS = "legs"
 
 
 @dataclass(frozen=True)
@@ -77,6 +85,24 @@ def wall_config(ratio: float = 1.0, adapt: bool = True, **overrides: object) -> 
     return replace(config, **overrides)  # type: ignore[arg-type]
 
 
+def legs_path(length: float = LEG_LENGTH, legs: int = 4) -> tuple[Segment, ...]:
+    """Out and back along a line: straights each followed by a half turn in place.
+
+    ``legs`` straights of ``length`` (m); the half turns alternate counter-clockwise and
+    clockwise. The legs alternate between 0.4 and 0.2 m/s, so heading drift per metre
+    (wheel diameters) and per second (a gyro bias) differ from leg to leg; with the stops of
+    the ``legs`` scenario (:data:`LEG_DWELL` s before each segment) a gyro bias also shows
+    while the robot stands still.
+    """
+    path: list[Segment] = []
+    for i in range(legs):
+        path += [
+            straight(length, LEG_SPEEDS[i % 2]),
+            turn(math.pi if i % 2 == 0 else -math.pi, TURN_SPEED),
+        ]
+    return tuple(path)
+
+
 def _paper_fig13_config(ratio: float, adapt: bool) -> SimConfig:
     plant = PlantConfig(
         wheel_diameter=true_diameters(ratio), orientation_error=OrientationErrorModel()
@@ -102,16 +128,18 @@ def run_scenario(
     """Run a named scenario.
 
     Args:
-        scenario: ``wall``, ``square`` or ``paper-fig13``.
+        scenario: ``wall``, ``square``, ``paper-fig13`` or ``legs``.
         ratio: True ``d^R / d^L``.
         distance: Wall length driven (m) for ``wall`` and ``paper-fig13`` (defaults 8 m and
-            20 m); the calibration wall for ``square``.
+            20 m); the calibration wall for ``square``; each leg's length for ``legs``
+            (default 3 m).
         seed: Seed of all noise.
         adapt: ``wall``: MRAC on or off. ``square``: first calibrate on a wall run, then drive
             the square with the stored gain (and also without it). ``paper-fig13``: ignored,
-            both runs are made.
-        wall: Robot configuration for ``wall`` and ``square`` (its ``adapt`` is overridden);
-            default :func:`wall_config` for ``ratio``.
+            both runs are made. ``legs``: ignored, a fixed-gain run without sonar
+            orientations (its heading comes from the configured laser, IMU or pose).
+        wall: Robot configuration for ``wall``, ``square`` and ``legs`` (its ``adapt`` is
+            overridden); default :func:`wall_config` for ``ratio``.
 
     Returns:
         The runs.
@@ -121,6 +149,11 @@ def run_scenario(
     if which is Scenario.WALL:
         path: tuple[Segment, ...] = (straight(distance or 8.0, WALL_SPEED),)
         return ScenarioRuns(which, None, simulate(replace(base, adapt=adapt), path, seed))
+    if which is Scenario.LEGS:
+        legs = replace(
+            base, adapt=False, orientation_source=OrientationSource.NONE, dwell=LEG_DWELL
+        )
+        return ScenarioRuns(which, None, simulate(legs, legs_path(distance or LEG_LENGTH), seed))
     if which is Scenario.PAPER_FIG13:
         path = (straight(distance or 20.0, WALL_SPEED),)
         return ScenarioRuns(

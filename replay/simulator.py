@@ -53,7 +53,21 @@ from replay.plant import (
     plant_step,
 )
 from replay.segments import SegmentTest, is_adaptation_interval, turning_samples
-from replay.sensors import WallSonarConfig, noisy_range, sonar_ranges
+from replay.sensors import (
+    ImuConfig,
+    ImuSamples,
+    LaserConfig,
+    LaserScans,
+    PoseReferenceConfig,
+    PoseSamples,
+    WallSonarConfig,
+    imu_samples,
+    laser_scans,
+    noisy_range,
+    pose_samples,
+    sample_rows,
+    sonar_ranges,
+)
 from replay.sonar import SonarFilterConfig, WallSide, trimmed_mean, wall_distance, wall_orientation
 from replay.steering import SteeringConfig, steering_active, steering_rate
 
@@ -121,6 +135,10 @@ class SimConfig:
         start_pose: Initial pose (m, m, rad).
         steering: The outer wall-following loop (:mod:`replay.steering`) on straight
             segments, or None for none. Needs sonar orientations.
+        laser: A 2D laser seeing the sonars' wall, or None for none.
+        imu: An IMU, or None for none.
+        pose_reference: An external pose reference, or None for none.
+        dwell: Time the robot stands still (zero commands) before each segment (s).
     """
 
     plant: PlantConfig = field(default_factory=PlantConfig)
@@ -140,6 +158,10 @@ class SimConfig:
     feedforward: bool = True
     start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     steering: SteeringConfig | None = None
+    laser: LaserConfig | None = None
+    imu: ImuConfig | None = None
+    pose_reference: PoseReferenceConfig | None = None
+    dwell: float = 0.0
 
     def __post_init__(self) -> None:
         """Validate cross-field constraints."""
@@ -148,6 +170,8 @@ class SimConfig:
             raise ConfigError(f"compensation gains must be positive, got {self.compensation}")
         if not (self.direct_period > 0 and self.direct_noise >= 0 and self.ramp_time >= 0):
             raise ConfigError("need direct_period > 0 s, direct_noise >= 0 rad, ramp_time >= 0 s")
+        if not (math.isfinite(self.dwell) and self.dwell >= 0):
+            raise ConfigError(f"dwell must be >= 0 s, got {self.dwell}")
         if self.steering is not None and self.orientation_source is not OrientationSource.SONAR:
             raise ConfigError("the wall follower (steering) needs sonar orientations")
         if self.adapt and self.coupling is None:
@@ -227,6 +251,9 @@ class SimResult:
         adaptation: MRAC steps.
         errors: Section 3.4 decomposition of ``pose`` against ``desired``.
         encoder_angle: Wheel angles before quantisation (rad), shape ``(n, 2)``.
+        scan: Laser scans, or None without a laser.
+        imu: IMU messages, or None without an IMU.
+        reference: Pose reference messages, or None without one.
     """
 
     config: SimConfig
@@ -244,6 +271,9 @@ class SimResult:
     adaptation: AdaptationTrace
     errors: ErrorDecomposition
     encoder_angle: FloatArray
+    scan: LaserScans | None = None
+    imu: ImuSamples | None = None
+    reference: PoseSamples | None = None
 
     @property
     def distance(self) -> FloatArray:
@@ -324,7 +354,7 @@ _MIN_SCALE = 0.05  # smallest command scale while braking, so a segment always f
 def _max_duration(config: SimConfig, path: Sequence[Segment]) -> float:
     b = config.nominal.wheelbase
     nominal = sum(s.total_progress() / s.progress_rate(b) + config.ramp_time for s in path)
-    return 3.0 * nominal + 10.0
+    return 3.0 * nominal + 10.0 + config.dwell * len(path)
 
 
 def simulate(config: SimConfig, path: Sequence[Segment], seed: int = 0) -> SimResult:
@@ -333,7 +363,8 @@ def simulate(config: SimConfig, path: Sequence[Segment], seed: int = 0) -> SimRe
     Args:
         config: Robot, controller, sensors and adaptation.
         path: Segments to drive, in order; each ends on encoder-measured progress.
-        seed: Seed of every random source (sonar noise, slip, roughness, direct noise).
+        seed: Seed of every random source (sonar noise, slip, roughness, direct noise, and
+            the laser, IMU and pose reference noise, each its own stream).
 
     Returns:
         The run. Deterministic for a given ``(config, path, seed)``.
@@ -399,7 +430,8 @@ def simulate(config: SimConfig, path: Sequence[Segment], seed: int = 0) -> SimRe
             )
             break
         seg = path[seg_index]
-        scale, full_time = ramp_progress(t - seg_time, config.ramp_time)
+        elapsed = t - seg_time - config.dwell
+        scale, full_time = ramp_progress(elapsed, config.ramp_time) if elapsed >= 0 else (0.0, 0.0)
         if config.ramp_time > 0:  # brake into the segment's end
             remaining = seg.total_progress() - progress
             rate = seg.progress_rate(nominal.wheelbase)
@@ -536,6 +568,7 @@ def simulate(config: SimConfig, path: Sequence[Segment], seed: int = 0) -> SimRe
 
     pose = log.floats("pose", 3)
     desired_arr = log.floats("desired", 3)
+    scan, imu, reference = _extra_sensors(config, log.floats("time"), pose, seed)
     result = SimResult(
         config=config,
         time=log.floats("time"),
@@ -565,6 +598,9 @@ def simulate(config: SimConfig, path: Sequence[Segment], seed: int = 0) -> SimRe
         ),
         errors=decompose_errors(pose, desired_arr),
         encoder_angle=log.floats("angle", 2),
+        scan=scan,
+        imu=imu,
+        reference=reference,
     )
     _freeze(result)
     return result
@@ -578,6 +614,29 @@ def _freeze(value: object) -> None:
             item.setflags(write=False)
         elif name != "config":
             _freeze(item)
+
+
+def _extra_sensors(
+    config: SimConfig, time: FloatArray, pose: FloatArray, seed: int
+) -> tuple[LaserScans | None, ImuSamples | None, PoseSamples | None]:
+    """The laser, IMU and pose reference of a finished run, each from its own noise stream.
+
+    Their streams are the seed's spawn keys 4, 5 and 6 (the loop uses 0-3), so turning one
+    on changes neither the run nor the other sensors.
+    """
+    period = config.drive.period
+    rng = [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,))) for i in (4, 5, 6)]
+    scan = imu = reference = None
+    if config.laser is not None:
+        rows = sample_rows(time.size, config.laser.period, period)
+        scan = laser_scans(time[rows], pose[rows], config.laser, config.sonar, rng[0])
+    if config.imu is not None:
+        rows = sample_rows(time.size, config.imu.period, period)
+        imu = imu_samples(time, pose[:, 2], rows, config.imu, rng[1])
+    if config.pose_reference is not None:
+        rows = sample_rows(time.size, config.pose_reference.period, period)
+        reference = pose_samples(time, pose, rows, config.pose_reference, rng[2])
+    return scan, imu, reference
 
 
 def _disturbance(
