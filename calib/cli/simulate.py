@@ -13,6 +13,7 @@ from calib.cli.common import Quiet, Verbose, reported_errors, save_figure, timed
 from calib.simulation import simulate_scenario, write_simulated_log
 from formats.robot import load_robot
 from replay.scenarios import Scenario
+from replay.sensors import ImuConfig, LaserConfig, PoseReferenceConfig
 from replay.steering import SteeringConfig
 
 __all__ = ["LogFormat", "simulate"]
@@ -29,13 +30,23 @@ class LogFormat(StrEnum):
 
 
 def simulate(
-    scenario: Annotated[Scenario, typer.Argument(help="wall, square or paper-fig13.")],
+    scenario: Annotated[
+        Scenario,
+        typer.Argument(
+            help="wall, square, paper-fig13, or legs (straight legs with half turns in place "
+            "and 2 s stops, for IMU and pose runs)."
+        ),
+    ],
     ratio: Annotated[
         float, typer.Option(help="True right/left wheel diameter ratio d^R/d^L.", min=0.5, max=1.5)
     ] = 1.004,
     distance: Annotated[
         float | None,
-        typer.Option(help="Wall length driven, m (default 8 m; 20 m for paper-fig13).", min=0.5),
+        typer.Option(
+            help="Wall length driven, m (default 8 m; 20 m for paper-fig13); for legs the "
+            "length of each leg (default 3 m).",
+            min=0.5,
+        ),
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of all simulated noise.")] = 0,
     adapt: Annotated[
@@ -71,6 +82,52 @@ def simulate(
     steer_for: Annotated[
         float, typer.Option(help="Length of each steering correction, s.", min=0.1)
     ] = 2.0,
+    laser: Annotated[
+        bool,
+        typer.Option(
+            "--laser",
+            help="Add a 2D laser seeing the wall: 360 beams over 360 deg at 10 Hz, 0.2 m ahead "
+            "of the centre (or the robot file's laser mounting), 2 % dropouts, 2 % outliers.",
+        ),
+    ] = False,
+    laser_noise: Annotated[
+        float, typer.Option(help="Laser range noise (standard deviation), m.", min=0.0)
+    ] = 0.01,
+    imu: Annotated[
+        bool,
+        typer.Option(
+            "--imu",
+            help="Add an IMU at 100 Hz (mounting: the robot file's imu roll, pitch, yaw).",
+        ),
+    ] = False,
+    gyro_bias: Annotated[
+        float,
+        typer.Option(
+            metavar="RAD_S", help="Constant gyro bias about the vertical axis, rad/s (--imu)."
+        ),
+    ] = 0.0,
+    gyro_noise: Annotated[
+        float,
+        typer.Option(
+            metavar="RAD_S",
+            help="Gyro white noise per message (standard deviation), rad/s (--imu).",
+            min=0.0,
+        ),
+    ] = 0.002,
+    imu_orientation: Annotated[
+        bool,
+        typer.Option(
+            "--imu-orientation",
+            help="The IMU messages carry an orientation (yaw noise 0.002 rad) (--imu).",
+        ),
+    ] = False,
+    pose: Annotated[
+        bool,
+        typer.Option(
+            "--pose",
+            help="Add an external pose reference at 20 Hz (noise 5 mm on x and y, 5 mrad on yaw).",
+        ),
+    ] = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
@@ -82,6 +139,13 @@ def simulate(
     steering = (
         SteeringConfig(every=steer_every, duration=steer_for) if steer_every is not None else None
     )
+    if not imu and (gyro_bias != 0.0 or imu_orientation):
+        hint = "--gyro-bias" if gyro_bias != 0.0 else "--imu-orientation"
+        raise typer.BadParameter("needs --imu", param_hint=hint)
+    if (laser or imu or pose) and scenario is Scenario.PAPER_FIG13:
+        raise typer.BadParameter(
+            "paper-fig13 has no laser, IMU or pose sensors", param_hint="--laser, --imu, --pose"
+        )
     with reported_errors(), timed(verbose, f"simulation of {scenario.value}"):
         description = load_robot(robot) if robot is not None else None
         report = simulate_scenario(
@@ -92,6 +156,11 @@ def simulate(
             adapt=adapt,
             robot=description,
             steering=steering,
+            laser=LaserConfig(noise_sigma=laser_noise) if laser else None,
+            imu=ImuConfig(gyro_noise=gyro_noise, gyro_bias=gyro_bias, orientation=imu_orientation)
+            if imu
+            else None,
+            pose_reference=PoseReferenceConfig() if pose else None,
         )
         if plot is not None:
             from calib.plots import scenario_figure  # noqa: PLC0415 - lazy matplotlib
