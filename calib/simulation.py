@@ -98,7 +98,9 @@ def simulate_scenario(
         wall = replace(wall if wall is not None else wall_config(ratio), steering=steering)
     if laser is not None or imu is not None or pose_reference is not None:
         if which is Scenario.PAPER_FIG13:
-            raise CalibError("the laser, IMU and pose sensors apply to wall, square and legs")
+            raise CalibError(
+                "paper-fig13 has no laser, IMU or pose sensors (wall, square and legs do)"
+            )
         if robot is not None:
             mount = robot.laser
             laser = replace(laser, x=mount.x, y=mount.y, yaw=mount.yaw) if laser else None

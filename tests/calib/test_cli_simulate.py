@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import math
 import re
 
 import matplotlib.image
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from calib.cli.main import app
-from calib.errors import ExitCode
+from calib.errors import CalibError, ExitCode
 from calib.plots import scenario_figure
-from calib.simulation import simulate_scenario
+from calib.robot_config import robot_from_sim
+from calib.simulation import run_log_from_sim, sim_robot, simulate_scenario
+from formats.robot import ImuParams, LaserParams, Robot
+from replay.sensors import ImuConfig, LaserConfig, PoseReferenceConfig
 
 runner = CliRunner()
 
@@ -82,3 +87,90 @@ def test_square_reports_three_runs():
 )
 def test_usage_errors_exit_2(args):
     assert runner.invoke(app, args).exit_code == ExitCode.USAGE
+
+
+def test_legs_with_imu_and_pose_runs_and_reports():
+    args = ["simulate", "legs", "--imu", "--gyro-bias", "0.01", "--imu-orientation", "--pose"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "scenario legs" in result.stdout
+    assert "legs run, fixed gains: 12.0" in result.stdout  # four 3 m legs
+    assert "0 adaptation steps" in result.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["simulate", "wall", "--gyro-bias", "0.01"], "--gyro-bias"),
+        (["simulate", "wall", "--imu-orientation"], "--imu-orientation"),
+        (["simulate", "paper-fig13", "--laser"], "paper-fig13 has no laser"),
+        (["simulate", "legs", "--imu", "--gyro-noise", "-1"], "--gyro-noise"),
+        (["simulate", "wall", "--laser", "--laser-noise", "-0.1"], "--laser-noise"),
+    ],
+)
+def test_sensor_flag_errors_exit_2(args, message):
+    result = runner.invoke(app, args)
+    assert result.exit_code == ExitCode.USAGE
+    assert message in result.output
+
+
+def test_help_documents_the_sensor_flags_with_units():
+    result = runner.invoke(app, ["simulate", "--help"], terminal_width=200)
+    assert result.exit_code == 0
+    text = " ".join(result.stdout.split())
+    for flag in ("--laser", "--laser-noise", "--imu", "--gyro-bias", "--gyro-noise", "--pose"):
+        assert flag in text
+    assert "rad/s" in text
+    assert "RAD_S" in text
+    assert "legs" in text
+
+
+def test_sensor_flags_reach_the_simulated_runs():
+    report = simulate_scenario(
+        "wall",
+        ratio=1.01,
+        distance=3.0,
+        laser=LaserConfig(),
+        imu=ImuConfig(gyro_bias=0.02),
+        pose_reference=PoseReferenceConfig(),
+    )
+    main = report.runs.main
+    assert main.scan is not None
+    assert main.imu is not None
+    assert main.reference is not None
+    run = run_log_from_sim(main)
+    assert run.scan is not None
+    assert run.imu is not None
+    assert run.reference is not None
+    np.testing.assert_array_equal(
+        run.scan.time_ns, np.round(main.scan.time * 1e9).astype(np.int64)
+    )
+    assert run.metadata.robot.laser.x == LaserConfig().x
+    square = simulate_scenario("square", imu=ImuConfig())
+    assert all(
+        r is not None and r.imu is not None
+        for r in (square.runs.calibration, square.runs.without, square.runs.with_)
+    )
+    with pytest.raises(CalibError, match="paper-fig13"):
+        simulate_scenario("paper-fig13", pose_reference=PoseReferenceConfig())
+
+
+def test_robot_file_mountings_drive_the_simulated_sensors(tmp_path):
+    robot = Robot(
+        laser=LaserParams(x=0.1, y=0.05, yaw=-0.2),
+        imu=ImuParams(roll=math.pi, yaw=0.4),
+    )
+    report = simulate_scenario(
+        "legs", robot=robot, laser=LaserConfig(), imu=ImuConfig(orientation=True)
+    )
+    config = report.runs.main.config
+    assert (config.laser.x, config.laser.y, config.laser.yaw) == (0.1, 0.05, -0.2)
+    assert (config.imu.roll, config.imu.yaw) == (math.pi, 0.4)
+    assert config.dwell > 0
+    # Without a robot file, the written robot file names the simulated mountings.
+    plain = simulate_scenario("wall", distance=2.0, laser=LaserConfig(x=0.3, y=0.0, yaw=0.1))
+    written = sim_robot(plain.runs.main.config)
+    assert (written.laser.x, written.laser.yaw) == (0.3, 0.1)
+    assert sim_robot(simulate_scenario("wall", distance=2.0).runs.main.config) == robot_from_sim(
+        simulate_scenario("wall", distance=2.0).runs.main.config
+    )
