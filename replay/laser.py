@@ -64,7 +64,7 @@ from replay.sonar import WallSide
 
 __all__ = ["WallFitConfig", "WallFits", "default_sector", "wall_fits"]
 
-_CHUNK = 256  # scans per vectorised block (bounds memory to a few tens of MB)
+_BLOCK = 2_000_000  # hypotheses x beams x scans per vectorised block: about 16 MB an array
 _MIN_INCIDENCE = 0.1  # floor of |n . b| in the weights: grazing beams get at most 100x
 
 
@@ -162,10 +162,13 @@ def wall_fits(angles: ArrayLike, ranges: ArrayLike, config: WallFitConfig) -> Wa
     r = np.atleast_2d(np.asarray(ranges, dtype=np.float64))
     if a.shape != r.shape:
         raise ConfigError(f"laser: angles {a.shape} and ranges {r.shape} differ in shape")
+    if a.shape[1] == 0:  # scans without beams: one beam without a return each
+        a, r = np.zeros((a.shape[0], 1)), np.full((a.shape[0], 1), np.nan)
     pairs = np.random.default_rng(config.seed).random((config.hypotheses, 2))
+    chunk = max(1, _BLOCK // (config.hypotheses * max(a.shape[1], 1)))
     blocks = [
-        _fit_block(a[i : i + _CHUNK], r[i : i + _CHUNK], config, pairs)
-        for i in range(0, a.shape[0], _CHUNK)
+        _fit_block(a[i : i + chunk], r[i : i + chunk], config, pairs)
+        for i in range(0, a.shape[0], chunk)
     ] or [_fit_block(a, r, config, pairs)]
     heading, distance, s_heading, s_distance, count = (
         np.concatenate([b[j] for b in blocks]) for j in range(5)

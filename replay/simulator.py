@@ -13,6 +13,12 @@ model at the next adaptation step (:func:`replay.mrac.restart_reference`), so on
 along each straight stretch is adapted against. A run whose sonars reach the wall stops with
 a :class:`SimulationError` saying where.
 
+A laser, an IMU and an external pose reference (``SimConfig.laser``, ``imu``,
+``pose_reference``; all off by default) do not feed the loop: they are sampled from the true
+poses after the run (:mod:`replay.sensors`), each from its own noise stream, so enabling them
+leaves the run itself unchanged bit for bit. ``SimConfig.dwell`` holds the robot still (zero
+commands) before each segment, for runs with stops.
+
 In the measured form ``u1`` for the coming interval is predicted by the encoder travel of the
 interval just finished (constant commands make them equal); in the model form it is computed
 from the commands and the last interval's duration.

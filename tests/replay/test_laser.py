@@ -189,3 +189,10 @@ def test_inputs_are_not_mutated_and_bad_configs_are_refused():
         WallFitConfig(sector_min=1.0, sector_max=0.5)
     with pytest.raises(ConfigError):
         wall_fits(ALPHA[None, :], ranges[:, :10], config("left"))
+
+
+def test_no_scans_and_scans_without_beams_give_no_measurement():
+    none = wall_fits(np.zeros((0, N_BEAMS)), np.zeros((0, N_BEAMS)), config("left"))
+    assert none.valid.shape == (0,)
+    empty = wall_fits(np.zeros((2, 0)), np.zeros((2, 0)), config("left"))
+    np.testing.assert_array_equal(empty.valid, [False, False])
