@@ -26,6 +26,26 @@ sonar:  # side sonars and reading filter
   filter_threshold: 0.01            # largest spread of kept readings, m
   filter_min_readings: 4            # fewest readings kept, else discard
   readings_per_measurement: 10      # readings per sonar per orientation
+  mount_offset: 0.0                 # lateral offset of the sonar faces from the centre line towards the wall, m
+heading:  # heading reference source
+  topic: null                       # heading reference topic: LaserScan, Imu, PoseStamped or Odometry (null: the two sonars, else the only LaserScan, Imu or PoseStamped; Odometry only when named)
+laser:  # laser mounting and wall fit
+  x: 0.0                            # laser origin ahead of the robot centre, m
+  y: 0.0                            # laser origin left of the robot centre, m
+  yaw: 0.0                          # laser yaw on the robot (counter-clockwise), rad
+  sector_min: null                  # first beam angle of the wall sector in the robot frame, rad (null: side)
+  sector_max: null                  # last beam angle of the wall sector in the robot frame, rad (null: side)
+  inlier_threshold: 0.03            # RANSAC inlier distance from the wall line, m
+  min_inliers: 10                   # fewest inlier beams for a wall fit, else no measurement
+imu:  # IMU mounting
+  frame_id: null                    # frame_id the mounting applies to (null: any)
+  roll: 0.0                         # IMU frame roll on the robot, rad
+  pitch: 0.0                        # IMU frame pitch on the robot, rad
+  yaw: 0.0                          # IMU frame yaw on the robot, rad
+  orientation: auto                 # yaw from the orientation quaternion when present (auto) or always from the gyro
+pose:  # external pose reference
+  use_position: false               # the position is usable (fixes the absolute scale)
+  position_sigma: null              # position noise, m (null: estimated from the residuals)
 wheels:  # wheel encoders in ROS logs
   joint_states_topic: null          # sensor_msgs/JointState topic with the wheels
   left_joint: null                  # name of the left wheel joint
