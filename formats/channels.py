@@ -74,7 +74,13 @@ class ScanChannel:
             if column.shape != t.shape or not np.all(np.isfinite(column)):
                 raise RunModelError(f"scan {name}: expected {t.size} finite values")
             object.__setattr__(self, name, column)
-        ranges = np.array(self.ranges, dtype=np.float64).reshape(t.size, -1)
+        ranges = _frozen(self.ranges, np.float64, "scan ranges").copy()
+        if ranges.ndim != 2 or ranges.shape[0] != t.size:
+            raise RunModelError(
+                f"scan ranges: expected shape ({t.size}, n_beams), got {ranges.shape}"
+            )
+        if np.any(self.range_min < 0) or np.any(self.range_max < self.range_min):
+            raise RunModelError("scan range limits: expected 0 <= range_min <= range_max")
         bad = ~np.isfinite(ranges) | (ranges < self.range_min[:, None])
         bad |= ranges > self.range_max[:, None]
         ranges[bad] = np.nan
@@ -120,6 +126,11 @@ class ImuChannel:
             )
         if not np.all(np.isfinite(w)):
             raise RunModelError("imu angular_velocity: non-finite value")
+        finite = np.isfinite(q)
+        if np.any(np.isinf(q)) or np.any(finite.any(axis=1) & ~finite.all(axis=1)):
+            raise RunModelError(
+                "imu orientation: each quaternion must be finite, or all NaN when absent"
+            )
         object.__setattr__(self, "orientation", q)
         object.__setattr__(self, "angular_velocity", w)
 

@@ -9,6 +9,13 @@ Columns (header names, any order):
 - optional pairs ``cmd_left``/``cmd_right`` (counts/s), ``c_left``/``c_right`` (gains in
   force) and the triple ``x``/``y``/``theta`` (ground truth, m, m, rad).
 
+The heading sources' raw channels (:attr:`~formats.run.RunLog.scan`, ``imu``,
+``reference``) have no columns: a scan's beam count varies and is not one value per row,
+and the IMU and pose reference keep their own stamps, frame and message type, which rows
+of encoder samples cannot hold without losing them. Writing a run that carries one is
+refused (:class:`~formats.errors.OutputError`, "CSV cannot hold laser scans: write .mcap
+or a bag"); nothing is written.
+
 Unknown columns are ignored with an :class:`~formats.errors.UnknownColumnWarning`. Encoder
 wraparound is unwrapped when the robot description gives ``encoder_bits``. A last row
 without a line end (a truncated log: fewer cells than the header, or a last cell that may be
@@ -30,7 +37,13 @@ import numpy as np
 
 from formats.atomic import atomic_write
 from formats.counters import unwrap_counts
-from formats.errors import DamagedLogWarning, LogFormatError, RunModelError, UnknownColumnWarning
+from formats.errors import (
+    DamagedLogWarning,
+    LogFormatError,
+    OutputError,
+    RunModelError,
+    UnknownColumnWarning,
+)
 from formats.run import FloatArray, IntArray, RunLog, RunMetadata, SonarChannel
 
 if TYPE_CHECKING:
@@ -299,8 +312,13 @@ def write_csv_log(path: Path, run: RunLog) -> None:
 
     Raises:
         LogFormatError: A sonar reading's time is not one of the run's sample times.
-        OutputError: The file cannot be written.
+        OutputError: The run carries laser scans, IMU messages or a pose reference (CSV has
+            no columns for them), or the file cannot be written.
     """
+    held = (("scan", "laser scans"), ("imu", "IMU messages"), ("reference", "a pose reference"))
+    for name, what in held:
+        if getattr(run, name) is not None:
+            raise OutputError(f"{path}: CSV cannot hold {what}: write .mcap or a bag")
     n = run.time_ns.size
     columns: dict[str, list[str]] = {
         "t": [repr(float(v)) for v in run.time_ns * 1e-9],

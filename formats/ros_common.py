@@ -14,6 +14,9 @@ Messages (type names in ROS 2 form, ``pkg/msg/Type``):
 - ``std_msgs/msg/Float64MultiArray`` on the gains topic: ``[c_left, c_right]`` in force.
 - ``geometry_msgs/msg/PoseStamped`` (ground truth) and ``nav_msgs/msg/Odometry`` (onboard
   odometry): interpolated to the encoder samples.
+- The heading reference (``sensor_msgs/msg/LaserScan``, ``Imu``, ``PoseStamped`` or
+  ``Odometry``; robot file key ``heading.topic``): raw, on its own stamps, by
+  :mod:`formats.heading_topics` (which also says how the topic is chosen).
 
 Time rule: a message's header stamp when it is non-zero, else the log (receive) time.
 Decoding is streaming: values are appended to typed arrays as messages arrive.
@@ -24,16 +27,34 @@ from __future__ import annotations
 import math
 import warnings
 from array import array
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
 from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from formats.counters import unwrap_counts
-from formats.errors import LogFormatError, RunModelError, UnknownColumnWarning
+from formats.errors import RunModelError, UnknownColumnWarning
+from formats.heading_topics import TRUTH_HINTS, HeadingSeries, resolve_heading
 from formats.run import FloatArray, IntArray, RunLog, RunMetadata, SonarChannel
+from formats.topic_map import (
+    HEADING_TYPES,
+    IMU,
+    JOINT_STATE,
+    LASER_SCAN,
+    MULTI_ARRAY,
+    ODOMETRY,
+    POSE_STAMPED,
+    RANGE,
+    TWIST,
+    TWIST_STAMPED,
+    TopicInfo,
+    TopicMap,
+    configured_topic,
+    log_error,
+    normalize_type,
+    topic_listing,
+)
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -41,7 +62,10 @@ if TYPE_CHECKING:
     from formats.robot import Robot
 
 __all__ = [
+    "HEADING_TYPES",
+    "IMU",
     "JOINT_STATE",
+    "LASER_SCAN",
     "MULTI_ARRAY",
     "ODOMETRY",
     "POSE_STAMPED",
@@ -56,24 +80,8 @@ __all__ = [
     "resolve_topics",
 ]
 
-JOINT_STATE = "sensor_msgs/msg/JointState"
-RANGE = "sensor_msgs/msg/Range"
-TWIST = "geometry_msgs/msg/Twist"
-TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
-MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
-POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
-ODOMETRY = "nav_msgs/msg/Odometry"
-
 Peek = Callable[[str], Any]
 """Returns the first decoded message of a topic (or None)."""
-
-
-def normalize_type(name: str) -> str:
-    """``pkg/Type`` or ``pkg/msg/Type`` -> ``pkg/msg/Type``."""
-    parts = name.strip().split("/")
-    if len(parts) == 2:
-        return f"{parts[0]}/msg/{parts[1]}"
-    return name.strip()
 
 
 def as_namespace(value: Any) -> Any:
@@ -83,96 +91,6 @@ def as_namespace(value: Any) -> Any:
     if isinstance(value, list):
         return [as_namespace(v) for v in value]
     return value
-
-
-@dataclass(frozen=True)
-class TopicInfo:
-    """One topic of a log.
-
-    Attributes:
-        name: Topic name.
-        msgtype: Message type, ``pkg/msg/Type``.
-        count: Messages on it.
-    """
-
-    name: str
-    msgtype: str
-    count: int
-
-
-@dataclass(frozen=True)
-class TopicMap:
-    """Which topic plays which role, and why.
-
-    Attributes:
-        wheels: JointState topic with the wheel encoders.
-        left_joint: Left wheel joint name.
-        right_joint: Right wheel joint name.
-        front: Range topic of the front sonar.
-        rear: Range topic of the rear sonar.
-        cmd: Command topic, if any.
-        gains: Gains topic, if any.
-        truth: Ground-truth pose topic, if any.
-        odometry: Odometry topic, if any.
-        reasons: Why each role got its topic.
-    """
-
-    wheels: str
-    left_joint: str
-    right_joint: str
-    front: str
-    rear: str
-    cmd: str | None = None
-    gains: str | None = None
-    truth: str | None = None
-    odometry: str | None = None
-    reasons: Mapping[str, str] = field(default_factory=dict)
-
-    def describe(self) -> tuple[tuple[str, str, str], ...]:
-        """``(role, topic, why)`` per mapped role, plus the wheel joints."""
-        rows = [(role, topic, self.reasons.get(role, "")) for topic, role in self.roles().items()]
-        joints = f"{self.left_joint}, {self.right_joint}"
-        rows.append(("wheel joints", joints, self.reasons.get("joints", "")))
-        return tuple(rows)
-
-    def roles(self) -> dict[str, str]:
-        """Topic -> role for every mapped topic."""
-        pairs = {
-            "wheels": self.wheels,
-            "sonar_front": self.front,
-            "sonar_rear": self.rear,
-            "cmd_vel": self.cmd,
-            "gains": self.gains,
-            "ground_truth": self.truth,
-            "odometry": self.odometry,
-        }
-        return {topic: role for role, topic in pairs.items() if topic is not None}
-
-
-def _fail(path: Path, message: str) -> LogFormatError:
-    return LogFormatError(f"{path}: {message}")
-
-
-def _listing(topics: Iterable[TopicInfo]) -> str:
-    return ", ".join(f"{t.name} ({t.msgtype})" for t in topics) or "none"
-
-
-def _configured(
-    path: Path, topics: Mapping[str, TopicInfo], name: str, key: str, types: Sequence[str]
-) -> str:
-    if name not in topics:
-        raise _fail(
-            path,
-            f"topic {name} (robot file key {key}) is not in the log; topics: "
-            f"{_listing(topics.values())}",
-        )
-    if topics[name].msgtype not in types:
-        raise _fail(
-            path,
-            f"topic {name} (robot file key {key}) has message type {topics[name].msgtype}, "
-            f"expected {' or '.join(types)}",
-        )
-    return name
 
 
 def _frame_id(message: Any) -> str:
@@ -195,7 +113,7 @@ def _pick_joints(path: Path, topic: str, names: Sequence[str], robot: Robot) -> 
     if left is not None and right is not None:
         for key, joint in (("wheels.left_joint", left), ("wheels.right_joint", right)):
             if joint not in names:
-                raise _fail(
+                raise log_error(
                     path,
                     f"topic {topic} has no joint {joint!r} (robot file key {key}); joints: "
                     f"{', '.join(names) or 'none'}",
@@ -205,45 +123,144 @@ def _pick_joints(path: Path, topic: str, names: Sequence[str], robot: Robot) -> 
     rights = [n for n in names if "right" in n.lower()]
     if len(lefts) == 1 and len(rights) == 1:
         return left or lefts[0], right or rights[0]
-    raise _fail(
+    raise log_error(
         path,
         f"cannot tell the wheel joints of topic {topic} (joints: {', '.join(names) or 'none'});"
         " set robot file keys wheels.left_joint and wheels.right_joint",
     )
 
 
+def _sonars(
+    path: Path,
+    topics: Sequence[TopicInfo],
+    robot: Robot,
+    peek: Peek,
+    reasons: dict[str, str],
+    *,
+    required: bool,
+) -> dict[str, str | None]:
+    """Front and rear sonar topics; unresolved ones are None when not ``required``."""
+    by_name = {t.name: t for t in topics}
+    sonar = {"front": robot.sonar.front_topic, "rear": robot.sonar.rear_topic}
+    for side, name in sonar.items():
+        if name is not None:
+            configured_topic(path, by_name, name, f"sonar.{side}_topic", (RANGE,))
+            reasons[f"sonar_{side}"] = f"robot file sonar.{side}_topic"
+    missing = [side for side, name in sonar.items() if name is None]
+    if not missing:
+        return sonar
+    ranges = [t for t in topics if t.msgtype == RANGE and t.count > 0]
+    ranges = [t for t in ranges if t.name not in sonar.values()]
+    found: dict[str, list[str]] = {"front": [], "rear": []}
+    for t in ranges:
+        which = _side_of(t.name) or _side_of(_frame_id(peek(t.name)))
+        if which is not None:
+            found[which].append(t.name)
+    for side in missing:
+        if len(found[side]) == 1:
+            sonar[side] = found[side][0]
+            reasons[f"sonar_{side}"] = f"Range topic whose name or frame_id says {side}"
+        elif required:
+            raise log_error(
+                path,
+                f"cannot tell the {side} sonar among Range topics {topic_listing(ranges)}; set "
+                f"robot file key sonar.{side}_topic (or name another heading source with "
+                "robot file key heading.topic, --heading TOPIC)",
+            )
+        elif ranges:
+            warnings.warn(
+                f"{path}: cannot tell the {side} sonar among Range topics "
+                f"{topic_listing(ranges)}; no sonars read (set robot file key "
+                f"sonar.{side}_topic)",
+                UnknownColumnWarning,
+                stacklevel=4,
+            )
+    return sonar
+
+
+def _optional(
+    path: Path, topics: Sequence[TopicInfo], robot: Robot, heading: str | None
+) -> tuple[dict[str, str | None], dict[str, str]]:
+    """Commands, gains, ground truth and odometry topics (None when absent or ambiguous)."""
+    by_name = {t.name: t for t in topics}
+    optional: dict[str, str | None] = {}
+    reasons: dict[str, str] = {}
+    keys: dict[str, tuple[str | None, tuple[str, ...]]] = {
+        "cmd_vel": (robot.topics.cmd_vel, (TWIST, TWIST_STAMPED)),
+        "gains": (robot.topics.gains, (MULTI_ARRAY,)),
+        "ground_truth": (robot.topics.ground_truth, (POSE_STAMPED,)),
+        "odometry": (robot.topics.odometry, (ODOMETRY,)),
+    }
+    for role, (configured, types) in keys.items():
+        if configured is not None:
+            optional[role] = configured_topic(path, by_name, configured, f"topics.{role}", types)
+            reasons[role] = f"robot file topics.{role}"
+            if configured == heading:
+                raise log_error(
+                    path,
+                    f"topic {configured} is named both by robot file key topics.{role} and as "
+                    "the heading reference (heading.topic, --heading); one topic plays one role",
+                )
+            continue
+        candidates = [
+            t for t in topics if t.msgtype in types and t.count > 0 and t.name != heading
+        ]
+        hint = _NAME_HINTS.get(role)
+        if hint is not None:
+            candidates = [t for t in candidates if any(h in t.name.lower() for h in hint)]
+        if role == "ground_truth" and len(candidates) > 1:
+            telling = [t for t in candidates if any(h in t.name.lower() for h in TRUTH_HINTS)]
+            candidates = telling if len(telling) == 1 else candidates
+        if len(candidates) == 1:
+            optional[role] = candidates[0].name
+            reasons[role] = f"the only {candidates[0].msgtype} topic"
+        else:
+            optional[role] = None
+            if candidates:
+                warnings.warn(
+                    f"{path}: several {'/'.join(types)} topics ({topic_listing(candidates)}); "
+                    f"none used for {role}, set robot file key topics.{role}",
+                    UnknownColumnWarning,
+                    stacklevel=4,
+                )
+    return optional, reasons
+
+
 def resolve_topics(path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: Peek) -> TopicMap:
     """Map topics to roles from the robot file, or detect them when unambiguous.
+
+    The heading source is the two sonars when the log has Range topics (or the robot file
+    names one), else the heading reference of :func:`formats.heading_topics.resolve_heading`
+    (always that one when ``heading.topic`` is set; the sonars are then read too when they
+    can be told apart).
 
     Raises:
         LogFormatError: Empty log, missing or mistyped configured topic, or an ambiguous
             mapping; the message names the file, the topics and the robot-file key to set.
     """
     if not topics or sum(t.count for t in topics) == 0:
-        raise _fail(
+        raise log_error(
             path,
             "the log holds no messages (needed: sensor_msgs/JointState wheel encoders, robot "
-            "file key wheels.joint_states_topic, and sensor_msgs/Range sonars, keys "
-            "sonar.front_topic and sonar.rear_topic)",
+            "file key wheels.joint_states_topic, and a heading source: sensor_msgs/Range "
+            "sonars, keys sonar.front_topic and sonar.rear_topic, or a LaserScan, Imu, "
+            "PoseStamped or Odometry topic, key heading.topic)",
         )
     by_name = {t.name: t for t in topics}
     reasons: dict[str, str] = {}
 
-    def of_type(*types: str) -> list[TopicInfo]:
-        return [t for t in topics if t.msgtype in types and t.count > 0]
-
     wheels = robot.wheels.joint_states_topic
     if wheels is not None:
-        _configured(path, by_name, wheels, "wheels.joint_states_topic", (JOINT_STATE,))
+        configured_topic(path, by_name, wheels, "wheels.joint_states_topic", (JOINT_STATE,))
         reasons["wheels"] = "robot file wheels.joint_states_topic"
     else:
-        candidates = of_type(JOINT_STATE)
+        candidates = [t for t in topics if t.msgtype == JOINT_STATE and t.count > 0]
         if len(candidates) != 1:
             shown = candidates or topics
-            raise _fail(
+            raise log_error(
                 path,
                 f"found {len(candidates)} sensor_msgs/JointState topics (topics: "
-                f"{_listing(shown)}); set robot file key wheels.joint_states_topic to the "
+                f"{topic_listing(shown)}); set robot file key wheels.joint_states_topic to the "
                 "JointState topic with the wheel joints",
             )
         wheels = candidates[0].name
@@ -255,77 +272,36 @@ def resolve_topics(path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: 
         else "joint names containing 'left' and 'right'"
     )
 
-    sonar = {"front": robot.sonar.front_topic, "rear": robot.sonar.rear_topic}
-    for side, name in sonar.items():
-        if name is not None:
-            _configured(path, by_name, name, f"sonar.{side}_topic", (RANGE,))
-            reasons[f"sonar_{side}"] = f"robot file sonar.{side}_topic"
-    missing = [side for side, name in sonar.items() if name is None]
-    if missing:
-        ranges = [t for t in of_type(RANGE) if t.name not in sonar.values()]
-        found: dict[str, list[str]] = {"front": [], "rear": []}
-        for t in ranges:
-            which = _side_of(t.name) or _side_of(_frame_id(peek(t.name)))
-            if which is not None:
-                found[which].append(t.name)
-        for side in missing:
-            if len(found[side]) != 1:
-                raise _fail(
-                    path,
-                    f"cannot tell the {side} sonar among Range topics {_listing(ranges)}; set "
-                    f"robot file key sonar.{side}_topic",
-                )
-            sonar[side] = found[side][0]
-            reasons[f"sonar_{side}"] = f"Range topic whose name or frame_id says {side}"
-
-    optional: dict[str, str | None] = {}
-    keys: dict[str, tuple[str | None, tuple[str, ...]]] = {
-        "cmd_vel": (robot.topics.cmd_vel, (TWIST, TWIST_STAMPED)),
-        "gains": (robot.topics.gains, (MULTI_ARRAY,)),
-        "ground_truth": (robot.topics.ground_truth, (POSE_STAMPED,)),
-        "odometry": (robot.topics.odometry, (ODOMETRY,)),
-    }
-    for role, (configured, types) in keys.items():
-        if configured is not None:
-            optional[role] = _configured(path, by_name, configured, f"topics.{role}", types)
-            reasons[role] = f"robot file topics.{role}"
-            continue
-        candidates = of_type(*types)
-        hint = _NAME_HINTS.get(role)
-        if hint is not None:
-            candidates = [t for t in candidates if any(h in t.name.lower() for h in hint)]
-        if len(candidates) == 1:
-            optional[role] = candidates[0].name
-            reasons[role] = f"the only {candidates[0].msgtype} topic"
-        else:
-            optional[role] = None
-            if candidates:
-                warnings.warn(
-                    f"{path}: several {'/'.join(types)} topics ({_listing(candidates)}); none "
-                    f"used for {role}, set robot file key topics.{role}",
-                    UnknownColumnWarning,
-                    stacklevel=3,
-                )
-    front, rear = sonar["front"], sonar["rear"]
-    if front is None or rear is None:  # pragma: no cover - resolved or raised above
-        raise _fail(path, "sonar topics unresolved")
+    sonars = bool(robot.sonar.front_topic or robot.sonar.rear_topic) or any(
+        t.msgtype == RANGE and t.count > 0 for t in topics
+    )
+    heading = resolve_heading(path, topics, robot, sonars=sonars)
+    if heading is not None:
+        reasons["heading"] = heading[2]
+    sonar = _sonars(path, topics, robot, peek, reasons, required=heading is None)
+    optional, more = _optional(path, topics, robot, heading[0] if heading else None)
+    reasons.update(more)
     return TopicMap(
         wheels=wheels,
         left_joint=left,
         right_joint=right,
-        front=front,
-        rear=rear,
+        front=sonar["front"],
+        rear=sonar["rear"],
         cmd=optional["cmd_vel"],
         gains=optional["gains"],
         truth=optional["ground_truth"],
         odometry=optional["odometry"],
+        heading=heading[0] if heading else None,
+        heading_type=heading[1] if heading else None,
         reasons=reasons,
     )
 
 
 _NAME_HINTS = {"gains": ("gain",), "ground_truth": ("truth", "ground", "mocap")}
 """Without a robot-file key these roles need a telling topic name: Float64MultiArray and
-PoseStamped are common types (controller commands, goal poses) that must not be mistaken."""
+PoseStamped are common types (controller commands, goal poses) that must not be mistaken.
+Among several ground-truth candidates the only one named ``truth`` or ``ground`` wins (a
+``/mocap/pose`` beside ``/ground_truth/pose`` is a heading reference)."""
 
 
 def _stamp(message: Any, log_ns: int) -> int:
@@ -381,6 +357,11 @@ class RunAccumulator:
         self.sonar = {"sonar_front": _Series(1), "sonar_rear": _Series(1)}
         self.cmd, self.gains = _Series(2), _Series(2)
         self.truth, self.odometry = _Series(3), _Series(3)
+        self.heading = (
+            HeadingSeries(path, mapping.heading, mapping.heading_type)
+            if mapping.heading is not None and mapping.heading_type is not None
+            else None
+        )
         self._index: tuple[int, int] | None = None
         self.skipped = 0
 
@@ -397,7 +378,7 @@ class RunAccumulator:
         try:
             self._add(topic, log_ns, message)
         except (AttributeError, TypeError, ValueError) as err:
-            raise _fail(self.path, f"topic {topic}: unusable message ({err})") from err
+            raise log_error(self.path, f"topic {topic}: unusable message ({err})") from err
 
     def _add(self, topic: str, log_ns: int, message: Any) -> None:
         role = self.roles[topic]
@@ -414,10 +395,14 @@ class RunAccumulator:
         elif role == "cmd_vel":
             twist = getattr(message, "twist", message)
             self.cmd.add(stamp, float(twist.linear.x), float(twist.angular.z))
+        elif role == "heading" and self.heading is not None:
+            self.heading.add(stamp, message)
         elif role == "gains":
             data = list(message.data)
             if len(data) != 2:
-                raise _fail(self.path, f"topic {topic}: expected [c_left, c_right], got {data}")
+                raise log_error(
+                    self.path, f"topic {topic}: expected [c_left, c_right], got {data}"
+                )
             self.gains.add(stamp, float(data[0]), float(data[1]))
         else:
             pose = message.pose.pose if role == "odometry" else message.pose
@@ -465,7 +450,7 @@ class RunAccumulator:
         path, robot = self.path, self.robot
         t, joints = self.joints.arrays()
         if t.size == 0:
-            raise _fail(
+            raise log_error(
                 path,
                 f"topic {self.mapping.wheels} has no messages with joints "
                 f"{self.mapping.left_joint!r} and {self.mapping.right_joint!r}; set robot file "
@@ -514,7 +499,7 @@ class RunAccumulator:
             angle = np.vstack([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
             ticks = np.round(angle * scale).astype(np.int64)
         else:
-            raise _fail(path, f"topic {self.mapping.wheels}: wheel joints without positions")
+            raise log_error(path, f"topic {self.mapping.wheels}: wheel joints without positions")
         channels = []
         for role in ("sonar_front", "sonar_rear"):
             st, sv = self.sonar[role].arrays()
@@ -543,6 +528,9 @@ class RunAccumulator:
             mapping=self.mapping.describe(),
         )
         try:
+            scan, imu, reference = (
+                self.heading.channels() if self.heading is not None else (None, None, None)
+            )
             return RunLog(
                 time_ns=t,
                 ticks=ticks,
@@ -552,10 +540,13 @@ class RunAccumulator:
                 gains=gains,
                 truth=truth,
                 odometry=odometry,
+                scan=scan,
+                imu=imu,
+                reference=reference,
                 metadata=metadata,
             )
         except RunModelError as err:
-            raise _fail(path, str(err)) from err
+            raise log_error(path, str(err)) from err
 
 
 def _hold(t: IntArray, st: IntArray, sv: FloatArray, before: FloatArray) -> FloatArray:

@@ -5,6 +5,25 @@ and ``right_wheel_joint``), ``/sonar/front``, ``/sonar/rear``, ``/cmd_vel`` (``T
 ``/calib/gains`` (``Float64MultiArray``, written when the gains change) and
 ``/ground_truth/pose`` (``PoseStamped``). Every message is stamped with its sample time, which
 is also its log time.
+
+Heading-source channels, on their own stamps, with the channel's ``frame_id``:
+
+- :attr:`~formats.run.RunLog.scan` on ``/scan`` (``sensor_msgs/LaserScan``; ``angle_max``
+  from the beam count, ``time_increment``, ``scan_time`` 0, no intensities; every column of
+  the channel is written, NaN for a beam without a return). LaserScan fields are float32:
+  ranges, angles and limits come back rounded to float32.
+- :attr:`~formats.run.RunLog.imu` on ``/imu/data`` (``sensor_msgs/Imu``): where the
+  orientation is NaN the quaternion is written as zeros with ``orientation_covariance[0] =
+  -1`` (no orientation, per the message's documentation); ``linear_acceleration_covariance[0]
+  = -1`` always (not recorded); other covariances 0 (unknown).
+- :attr:`~formats.run.RunLog.reference` by its ``msgtype``: ``geometry_msgs/PoseStamped`` on
+  ``/mocap/pose``, or ``nav_msgs/Odometry`` on ``/reference/odom`` (``child_frame_id``
+  ``base_link``, zero twist). The yaw becomes a quaternion about z (read back wrapped to
+  ``(-pi, pi]``).
+
+With robot file key ``heading.topic`` set, the run's first heading channel of scan, IMU,
+reference (the order in which the importer detects them) is written on that topic instead,
+so that the same robot file reads it back as the heading reference.
 """
 
 from __future__ import annotations
@@ -21,13 +40,38 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from formats.errors import OutputError
-from formats.ros_common import JOINT_STATE, MULTI_ARRAY, POSE_STAMPED, RANGE, TWIST
+from formats.ros_common import (
+    IMU,
+    JOINT_STATE,
+    LASER_SCAN,
+    MULTI_ARRAY,
+    ODOMETRY,
+    POSE_STAMPED,
+    RANGE,
+    TWIST,
+)
 
 if TYPE_CHECKING:
+    from formats.channels import ImuChannel, PoseChannel, ScanChannel
     from formats.robot import Robot
     from formats.run import RunLog
 
-__all__ = ["Event", "atomic_output", "ros_events", "topic_names"]
+__all__ = [
+    "HEADING_DEFAULTS",
+    "Event",
+    "atomic_output",
+    "heading_topics",
+    "ros_events",
+    "topic_names",
+]
+
+HEADING_DEFAULTS = {
+    "scan": "/scan",
+    "imu": "/imu/data",
+    POSE_STAMPED: "/mocap/pose",
+    ODOMETRY: "/reference/odom",
+}
+"""Default topics of the heading channels (the reference's by its message type)."""
 
 Event = tuple[int, int, str, str, Any]
 """``(log_ns, order, topic, msgtype, message)``."""
@@ -46,6 +90,30 @@ def topic_names(robot: Robot) -> dict[str, str]:
         "gains": t.gains or "/calib/gains",
         "ground_truth": t.ground_truth or "/ground_truth/pose",
     }
+
+
+def heading_topics(run: RunLog, robot: Robot) -> dict[str, str]:
+    """Topic per heading channel the run holds (``scan``, ``imu``, ``reference``).
+
+    Raises:
+        OutputError: Two channels (or a channel and another role) would share one topic.
+    """
+    present = [name for name in ("scan", "imu", "reference") if getattr(run, name) is not None]
+    out = {}
+    for name in present:
+        channel = getattr(run, name)
+        out[name] = HEADING_DEFAULTS[channel.msgtype if name == "reference" else name]
+    if present and robot.heading.topic is not None:
+        out[present[0]] = robot.heading.topic
+    used = [v for k, v in topic_names(robot).items() if not k.endswith("_joint")]
+    taken = used + list(out.values())
+    clash = sorted({topic for topic in out.values() if taken.count(topic) > 1})
+    if clash:
+        raise OutputError(
+            f"topic {clash[0]} would carry two roles (robot file key heading.topic or a topic "
+            "key names another role's topic); name another topic"
+        )
+    return out
 
 
 def _header(types: dict[str, Any], stamp: int, frame: str) -> Any:
@@ -153,6 +221,7 @@ def ros_events(run: RunLog, robot: Robot, types: dict[str, Any]) -> Iterator[Eve
             )
 
     yield from heapq.merge(
+        *_heading_events(run, robot, types),
         joints(),
         sonar("sonar_front", run.sonar_front, 1),
         sonar("sonar_rear", run.sonar_rear, 2),
@@ -161,6 +230,111 @@ def ros_events(run: RunLog, robot: Robot, types: dict[str, Any]) -> Iterator[Eve
         truth(),
         key=lambda e: (e[0], e[1]),
     )
+
+
+def _heading_events(run: RunLog, robot: Robot, types: dict[str, Any]) -> list[Iterator[Event]]:
+    """One event stream per heading channel of ``run`` (orders 6, 7, 8)."""
+    topics = heading_topics(run, robot)
+    streams = []
+    if run.scan is not None:
+        streams.append(_scans(run.scan, topics["scan"], types))
+    if run.imu is not None:
+        streams.append(_imus(run.imu, topics["imu"], types))
+    if run.reference is not None:
+        streams.append(_poses(run.reference, topics["reference"], types))
+    return streams
+
+
+def _scans(scan: ScanChannel, topic: str, types: dict[str, Any]) -> Iterator[Event]:
+    cls, empty = types[LASER_SCAN], np.zeros(0, dtype=np.float32)
+    beams = scan.ranges.shape[1]
+    rows = zip(
+        scan.time_ns.tolist(),
+        scan.angle_min.tolist(),
+        scan.angle_increment.tolist(),
+        scan.range_min.tolist(),
+        scan.range_max.tolist(),
+        scan.ranges,
+        strict=True,
+    )
+    for stamp, low, step, near, far, ranges in rows:
+        yield (
+            stamp,
+            6,
+            topic,
+            LASER_SCAN,
+            cls(
+                header=_header(types, stamp, scan.frame_id),
+                angle_min=low,
+                angle_max=low + step * max(beams - 1, 0),
+                angle_increment=step,
+                time_increment=0.0,
+                scan_time=0.0,
+                range_min=near,
+                range_max=far,
+                ranges=ranges.astype(np.float32),
+                intensities=empty,
+            ),
+        )
+
+
+def _imus(imu: ImuChannel, topic: str, types: dict[str, Any]) -> Iterator[Event]:
+    cls, quat = types[IMU], types["geometry_msgs/msg/Quaternion"]
+    vector = types["geometry_msgs/msg/Vector3"]
+    unknown = np.zeros(9, dtype=np.float64)
+    absent = unknown.copy()
+    absent[0] = -1.0
+    rows = zip(
+        imu.time_ns.tolist(), imu.orientation.tolist(), imu.angular_velocity.tolist(), strict=True
+    )
+    for stamp, q, (wx, wy, wz) in rows:
+        has = all(math.isfinite(v) for v in q)
+        x, y, z, w = q if has else (0.0, 0.0, 0.0, 0.0)
+        yield (
+            stamp,
+            7,
+            topic,
+            IMU,
+            cls(
+                header=_header(types, stamp, imu.frame_id),
+                orientation=quat(x=x, y=y, z=z, w=w),
+                orientation_covariance=unknown if has else absent,
+                angular_velocity=vector(x=wx, y=wy, z=wz),
+                angular_velocity_covariance=unknown,
+                linear_acceleration=vector(x=0.0, y=0.0, z=0.0),
+                linear_acceleration_covariance=absent,
+            ),
+        )
+
+
+def _poses(reference: PoseChannel, topic: str, types: dict[str, Any]) -> Iterator[Event]:
+    pose, point = types["geometry_msgs/msg/Pose"], types["geometry_msgs/msg/Point"]
+    quat, msgtype = types["geometry_msgs/msg/Quaternion"], reference.msgtype
+    for stamp, (x, y, yaw) in zip(
+        reference.time_ns.tolist(), reference.pose.tolist(), strict=True
+    ):
+        header = _header(types, stamp, reference.frame_id)
+        value = pose(
+            position=point(x=x, y=y, z=0.0),
+            orientation=quat(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
+        )
+        if msgtype == ODOMETRY:
+            vector = types["geometry_msgs/msg/Vector3"]
+            zero = vector(x=0.0, y=0.0, z=0.0)
+            message = types[ODOMETRY](
+                header=header,
+                child_frame_id="base_link",
+                pose=types["geometry_msgs/msg/PoseWithCovariance"](
+                    pose=value, covariance=np.zeros(36)
+                ),
+                twist=types["geometry_msgs/msg/TwistWithCovariance"](
+                    twist=types["geometry_msgs/msg/Twist"](linear=zero, angular=zero),
+                    covariance=np.zeros(36),
+                ),
+            )
+        else:
+            message = types[POSE_STAMPED](header=header, pose=value)
+        yield stamp, 8, topic, msgtype, message
 
 
 @contextlib.contextmanager
