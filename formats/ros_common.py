@@ -156,6 +156,7 @@ def _sonars(
         which = _side_of(t.name) or _side_of(_frame_id(peek(t.name)))
         if which is not None:
             found[which].append(t.name)
+    unknown = []
     for side in missing:
         if len(found[side]) == 1:
             sonar[side] = found[side][0]
@@ -167,14 +168,16 @@ def _sonars(
                 f"robot file key sonar.{side}_topic (or name another heading source with "
                 "robot file key heading.topic, --heading TOPIC)",
             )
-        elif ranges:
-            warnings.warn(
-                f"{path}: cannot tell the {side} sonar among Range topics "
-                f"{topic_listing(ranges)}; no sonars read (set robot file key "
-                f"sonar.{side}_topic)",
-                UnknownColumnWarning,
-                stacklevel=4,
-            )
+        else:
+            unknown.append(side)
+    if unknown and ranges:
+        warnings.warn(
+            f"{path}: cannot tell the {' and '.join(unknown)} sonar among Range topics "
+            f"{topic_listing(ranges)}; not read (set robot file key "
+            f"{', '.join(f'sonar.{side}_topic' for side in unknown)})",
+            UnknownColumnWarning,
+            stacklevel=4,
+        )
     return sonar
 
 
