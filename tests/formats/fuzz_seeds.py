@@ -1,7 +1,9 @@
 """Tiny seed logs for the fuzzer, and a deterministic seeded mutator.
 
 Each seed is a log of a few hundred messages in many small chunks, written directly with the
-mcap library and rosbags (the messages of ``tests/formats/conftest.py``) or with our own
+mcap library and rosbags (the messages of ``tests/formats/conftest.py``; three with a
+heading-reference topic instead of sonars: LaserScan, Imu, PoseStamped, from
+``tests/formats/heading_fixtures.py``) or with our own
 writers (a 2.5 s simulated wall run, downsampled). A seed knows the byte offsets of its
 top-level records (MCAP records, ROS 1 records, sqlite pages, CSV rows), found by walking the
 intact bytes here (not by the scanners under test), so mutations can drop, duplicate or swap
@@ -31,6 +33,7 @@ from replay.scenarios import wall_config
 from replay.simulator import simulate
 from tests.formats.conftest import write_mcap_json
 from tests.formats.conftest import write_ros2 as lib_write_ros2
+from tests.formats.heading_fixtures import imu_events, slam_events, with_scans
 from tests.formats.hostile import write_chunked_mcap, write_chunked_ros1
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -205,6 +208,12 @@ def build_seeds(work: Path, ros1_store, ros2_store) -> dict[str, list[Seed]]:
     mcaps.append(
         _bare("mcap-none-nocrc", path.read_bytes(), mcap_bounds(path.read_bytes()), "log.mcap")
     )
+    path = write_chunked_mcap(work / "lib-laser.mcap", ros2_store, "LZ4", events=with_scans)
+    mcaps.append(
+        _bare("mcap-laser", path.read_bytes(), mcap_bounds(path.read_bytes()), "log.mcap")
+    )
+    path = write_chunked_mcap(work / "lib-pose.mcap", ros2_store, "NONE", events=slam_events)
+    mcaps.append(_bare("mcap-pose", path.read_bytes(), mcap_bounds(path.read_bytes()), "log.mcap"))
     path = write_mcap_json(work / "lib-json.mcap", ros2_store)
     mcaps.append(_bare("mcap-json", path.read_bytes(), mcap_bounds(path.read_bytes()), "log.mcap"))
     path = work / "sim.mcap"
@@ -221,6 +230,8 @@ def build_seeds(work: Path, ros1_store, ros2_store) -> dict[str, list[Seed]]:
         )
         data = path.read_bytes()
         bags.append(_bare(f"ros1-{compression.lower()}", data, ros1_bounds(data), "log.bag"))
+    path = write_chunked_ros1(work / "lib-imu.bag", ros1_store, "LZ4", events=imu_events)
+    bags.append(_bare("ros1-imu", path.read_bytes(), ros1_bounds(path.read_bytes()), "log.bag"))
     path = work / "sim.bag"
     our_write_ros1(path, run, robot, "bz2")
     bags.append(_bare("ros1-sim", path.read_bytes(), ros1_bounds(path.read_bytes()), "log.bag"))

@@ -115,6 +115,39 @@ def odometry(ts, t: int, x: float, y: float, yaw: float, frame="odom"):
     )
 
 
+INF, NAN = math.inf, math.nan
+SCANS = [  # beam counts vary; inf, NaN, below range_min (0.125), above range_max (8.0)
+    [1.5, 2.25, INF, 0.05, 3.0],
+    [1.25, 1.75, 2.5, NAN, 9.5, 4.0, 0.5],
+    [7.5, 8.0, 0.1],
+    [2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0],
+]
+YAWS = [0.0, 0.4, 3.1, -3.1, -0.7]
+
+
+def with_scans(ts, topics=("/front_laser/scan",)):
+    events = wheels(ts)
+    for topic in topics:
+        for k, row in enumerate(SCANS):
+            events.append((topic, SCAN, stamp(k), scan(ts, stamp(k), row, frame="laser_link")))
+    return events
+
+
+def imu_events(ts):
+    events = wheels(ts)
+    for k in range(6):
+        q = None if k % 2 else (0.0, 0.0, math.sin(0.1 * k), math.cos(0.1 * k))
+        events.append(("/imu/data", IMU, stamp(k), imu(ts, stamp(k), q, (0.01, -0.02, 0.3 * k))))
+    return events
+
+
+def slam_events(ts):
+    events = wheels(ts)
+    for k, yaw in enumerate(YAWS):
+        events.append(("/slam/pose", POSE, stamp(k), pose_stamped(ts, stamp(k), 0.5 * k, -k, yaw)))
+    return events
+
+
 def write_events(folder: Path, container: str, build: Build) -> Path:
     """Write ``build``'s events as ``container`` (one of :data:`CONTAINERS`) in ``folder``."""
     path = folder / NAMES[container]

@@ -33,7 +33,7 @@ class ChunkFacts:
     topics: tuple[str, ...]
 
 
-def write_chunked_mcap(path: Path, ts, compression="ZSTD", crcs=True) -> Path:
+def write_chunked_mcap(path: Path, ts, compression="ZSTD", crcs=True, events=messages) -> Path:
     from mcap.writer import CompressionType, Writer
 
     with path.open("wb") as stream:
@@ -45,7 +45,7 @@ def write_chunked_mcap(path: Path, ts, compression="ZSTD", crcs=True) -> Path:
         )
         writer.start(profile="ros2", library="test")
         channels = {}
-        for topic, msgtype, t, msg in messages(ts):
+        for topic, msgtype, t, msg in sorted(events(ts), key=lambda e: e[2]):
             if topic not in channels:
                 text, _ = ts.generate_msgdef(msgtype, ros_version=2)
                 schema = writer.register_schema(msgtype, "ros2msg", text.encode())
@@ -88,7 +88,7 @@ def mcap_chunks(path: Path) -> list[ChunkFacts]:
     return out
 
 
-def write_chunked_ros1(path: Path, ts, compression=None) -> Path:
+def write_chunked_ros1(path: Path, ts, compression=None, events=messages) -> Path:
     from rosbags.rosbag1 import Writer
 
     writer = Writer(path)
@@ -97,7 +97,7 @@ def write_chunked_ros1(path: Path, ts, compression=None) -> Path:
         writer.set_compression(Writer.CompressionFormat[compression])
     with writer:
         cons = {}
-        for topic, msgtype, t, msg in messages(ts):
+        for topic, msgtype, t, msg in sorted(events(ts), key=lambda e: e[2]):
             if topic not in cons:
                 cons[topic] = writer.add_connection(topic, msgtype, typestore=ts)
             writer.write(cons[topic], t, ts.serialize_ros1(msg, msgtype))

@@ -7,7 +7,6 @@ quaternion built from a known angle; an Imu without orientation all NaN.
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import replace
 
@@ -19,28 +18,22 @@ from formats.registry import read_log
 from formats.robot import HeadingParams, Robot
 from tests.formats.heading_fixtures import (
     CONTAINERS,
-    IMU,
+    INF,
+    NAN,
     ODOM,
     POSE,
-    SCAN,
-    imu,
+    SCANS,
+    YAWS,
+    imu_events,
     odometry,
     pose_stamped,
-    scan,
+    slam_events,
     stamp,
     wheels,
+    with_scans,
     with_sonars,
     write_events,
 )
-
-INF, NAN = math.inf, math.nan
-SCANS = [  # beam counts vary; inf, NaN, below range_min (0.125), above range_max (8.0)
-    [1.5, 2.25, INF, 0.05, 3.0],
-    [1.25, 1.75, 2.5, NAN, 9.5, 4.0, 0.5],
-    [7.5, 8.0, 0.1],
-    [2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0],
-]
-YAWS = [0.0, 0.4, 3.1, -3.1, -0.7]
 
 
 def _expected_ranges() -> np.ndarray:
@@ -50,14 +43,6 @@ def _expected_ranges() -> np.ndarray:
         ok = np.isfinite(values) & (values >= 0.125) & (values <= 8.0)
         out[i, : len(row)] = np.where(ok, values, np.nan)
     return out
-
-
-def _with_scans(ts, topics=("/front_laser/scan",)):
-    events = wheels(ts)
-    for topic in topics:
-        for k, row in enumerate(SCANS):
-            events.append((topic, SCAN, stamp(k), scan(ts, stamp(k), row, frame="laser_link")))
-    return events
 
 
 def _read(path, robot=None):
@@ -73,7 +58,7 @@ def _heading_robot(topic: str) -> Robot:
 
 @pytest.mark.parametrize("container", CONTAINERS)
 def test_laser_scans_of_varying_width_are_padded_and_invalid_beams_nan(tmp_path, container):
-    run = _read(write_events(tmp_path, container, _with_scans))
+    run = _read(write_events(tmp_path, container, with_scans))
     assert run.scan is not None
     assert run.imu is None
     assert run.reference is None
@@ -89,17 +74,9 @@ def test_laser_scans_of_varying_width_are_padded_and_invalid_beams_nan(tmp_path,
     assert run.sonar_front.time_ns.size == 0
 
 
-def _imu_events(ts):
-    events = wheels(ts)
-    for k in range(6):
-        q = None if k % 2 else (0.0, 0.0, math.sin(0.1 * k), math.cos(0.1 * k))
-        events.append(("/imu/data", IMU, stamp(k), imu(ts, stamp(k), q, (0.01, -0.02, 0.3 * k))))
-    return events
-
-
 @pytest.mark.parametrize("container", CONTAINERS)
 def test_imu_without_orientation_is_nan_and_rates_are_kept(tmp_path, container):
-    run = _read(write_events(tmp_path, container, _imu_events))
+    run = _read(write_events(tmp_path, container, imu_events))
     assert run.imu is not None
     assert run.scan is None
     q = run.imu.orientation
@@ -113,16 +90,9 @@ def test_imu_without_orientation_is_nan_and_rates_are_kept(tmp_path, container):
     assert not run.imu.has_orientation
 
 
-def _slam_events(ts):
-    events = wheels(ts)
-    for k, yaw in enumerate(YAWS):
-        events.append(("/slam/pose", POSE, stamp(k), pose_stamped(ts, stamp(k), 0.5 * k, -k, yaw)))
-    return events
-
-
 @pytest.mark.parametrize("container", CONTAINERS)
 def test_a_lone_pose_stamped_of_any_name_is_the_heading_reference(tmp_path, container):
-    run = _read(write_events(tmp_path, container, _slam_events))
+    run = _read(write_events(tmp_path, container, slam_events))
     assert run.reference is not None
     assert run.truth is None
     assert run.reference.msgtype == POSE
@@ -135,7 +105,7 @@ def test_a_lone_pose_stamped_of_any_name_is_the_heading_reference(tmp_path, cont
 
 
 def _mocap_and_truth(ts):
-    events = _slam_events(ts)
+    events = slam_events(ts)
     events = [(("/mocap/pose", *e[1:])) if e[0] == "/slam/pose" else e for e in events]
     for k, yaw in enumerate(YAWS):
         events.append(
@@ -192,7 +162,7 @@ def test_odometry_is_never_picked_automatically(tmp_path, container):
 @pytest.mark.parametrize("container", ["ros2-mcap", "mcap-json"])
 def test_two_laser_scans_are_ambiguous_naming_the_key_and_the_flag(tmp_path, container):
     path = write_events(
-        tmp_path, container, lambda ts: _with_scans(ts, ("/scan_front", "/scan_rear"))
+        tmp_path, container, lambda ts: with_scans(ts, ("/scan_front", "/scan_rear"))
     )
     with pytest.raises(
         LogFormatError,
@@ -225,7 +195,7 @@ def test_ground_truth_alone_is_not_a_heading_source(tmp_path):
 
 
 def test_a_configured_heading_topic_of_another_type_names_topic_type_and_accepted(tmp_path):
-    path = write_events(tmp_path, "ros1", _with_scans)
+    path = write_events(tmp_path, "ros1", with_scans)
     with pytest.raises(
         LogFormatError,
         match=r"topic /wheels \(robot file key heading\.topic \(or --heading TOPIC\)\) has "
@@ -243,7 +213,7 @@ def test_a_configured_heading_topic_of_another_type_names_topic_type_and_accepte
 
 def test_sonar_logs_keep_the_sonar_path_and_a_named_heading_adds_the_reference(tmp_path):
     def events(ts):
-        return with_sonars(ts) + _with_scans(ts)[len(wheels(ts)) :]
+        return with_sonars(ts) + with_scans(ts)[len(wheels(ts)) :]
 
     path = write_events(tmp_path, "ros2-sqlite", events)
     run = _read(path)
@@ -263,7 +233,7 @@ def test_heading_named_with_sonars_that_cannot_be_told_apart_warns(tmp_path):
             if msgtype.endswith("Range"):
                 msg = replace(msg, header=replace(msg.header, frame_id="sonar"))
             out.append((topic, msgtype, t, msg))
-        return out + _with_scans(ts)[len(wheels(ts)) :]
+        return out + with_scans(ts)[len(wheels(ts)) :]
 
     path = write_events(tmp_path, "ros2-sqlite", events)
     with pytest.raises(LogFormatError, match=r"cannot tell the front sonar.*heading\.topic"):
@@ -276,7 +246,7 @@ def test_heading_named_with_sonars_that_cannot_be_told_apart_warns(tmp_path):
 
 def test_non_finite_heading_messages_are_skipped_with_a_warning(tmp_path):
     def events(ts):
-        out = _slam_events(ts)
+        out = slam_events(ts)
         bad = pose_stamped(ts, stamp(9), NAN, 0.0, 0.0)
         return [*out, ("/slam/pose", POSE, stamp(9), bad)]
 
@@ -298,7 +268,7 @@ def test_a_heading_topic_without_usable_messages_is_an_error(tmp_path):
 
 
 def test_configured_truth_equal_to_the_heading_is_refused(tmp_path):
-    path = write_events(tmp_path, "mcap", _slam_events)
+    path = write_events(tmp_path, "mcap", slam_events)
     robot = Robot(
         heading=HeadingParams(topic="/slam/pose"),
         topics=replace(Robot().topics, ground_truth="/slam/pose"),
@@ -309,3 +279,23 @@ def test_configured_truth_equal_to_the_heading_is_refused(tmp_path):
         r"topics\.ground_truth and as the heading reference",
     ):
         read_log(path, robot)
+
+
+def test_inspect_shows_the_heading_role_and_why(tmp_path):
+    from formats.inspect import inspect_log
+
+    report = inspect_log(write_events(tmp_path, "ros2-sqlite", slam_events))
+    assert not report.error
+    assert (
+        "heading",
+        "/slam/pose",
+        (
+            "the only geometry_msgs/msg/PoseStamped topic (no sonar Range, LaserScan or Imu "
+            "topics; not the ground truth nor a goal pose)"
+        ),
+    ) in report.mapping
+    assert ("/slam/pose", len(YAWS)) in report.messages
+    (tmp_path / "bare").mkdir()
+    refused = inspect_log(write_events(tmp_path / "bare", "mcap", wheels))
+    assert "no heading source" in refused.error
+    assert "/wheels" in {t.name for t in refused.topics}
