@@ -27,7 +27,6 @@ from __future__ import annotations
 import math
 import warnings
 from array import array
-from collections.abc import Callable, Sequence
 from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any
 
@@ -35,7 +34,7 @@ import numpy as np
 
 from formats.counters import unwrap_counts
 from formats.errors import RunModelError, UnknownColumnWarning
-from formats.heading_topics import TRUTH_HINTS, HeadingSeries, resolve_heading
+from formats.heading_topics import HeadingSeries
 from formats.run import FloatArray, IntArray, RunLog, RunMetadata, SonarChannel
 from formats.topic_map import (
     HEADING_TYPES,
@@ -50,11 +49,10 @@ from formats.topic_map import (
     TWIST_STAMPED,
     TopicInfo,
     TopicMap,
-    configured_topic,
     log_error,
     normalize_type,
-    topic_listing,
 )
+from formats.topic_roles import joint_names, resolve_topics
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -80,9 +78,6 @@ __all__ = [
     "resolve_topics",
 ]
 
-Peek = Callable[[str], Any]
-"""Returns the first decoded message of a topic (or None)."""
-
 
 def as_namespace(value: Any) -> Any:
     """JSON-decoded data with attribute access (nested dicts become namespaces)."""
@@ -91,220 +86,6 @@ def as_namespace(value: Any) -> Any:
     if isinstance(value, list):
         return [as_namespace(v) for v in value]
     return value
-
-
-def _frame_id(message: Any) -> str:
-    header = getattr(message, "header", None)
-    return str(getattr(header, "frame_id", "") or "")
-
-
-def _side_of(text: str) -> str | None:
-    low = text.lower()
-    hits = [s for s in ("front", "rear") if s in low]
-    return hits[0] if len(hits) == 1 else None
-
-
-def _joint_names(message: Any) -> list[str]:
-    return [str(n) for n in (getattr(message, "name", None) or [])]
-
-
-def _pick_joints(path: Path, topic: str, names: Sequence[str], robot: Robot) -> tuple[str, str]:
-    left, right = robot.wheels.left_joint, robot.wheels.right_joint
-    if left is not None and right is not None:
-        for key, joint in (("wheels.left_joint", left), ("wheels.right_joint", right)):
-            if joint not in names:
-                raise log_error(
-                    path,
-                    f"topic {topic} has no joint {joint!r} (robot file key {key}); joints: "
-                    f"{', '.join(names) or 'none'}",
-                )
-        return left, right
-    lefts = [n for n in names if "left" in n.lower()]
-    rights = [n for n in names if "right" in n.lower()]
-    if len(lefts) == 1 and len(rights) == 1:
-        return left or lefts[0], right or rights[0]
-    raise log_error(
-        path,
-        f"cannot tell the wheel joints of topic {topic} (joints: {', '.join(names) or 'none'});"
-        " set robot file keys wheels.left_joint and wheels.right_joint",
-    )
-
-
-def _sonars(
-    path: Path,
-    topics: Sequence[TopicInfo],
-    robot: Robot,
-    peek: Peek,
-    reasons: dict[str, str],
-    *,
-    required: bool,
-) -> dict[str, str | None]:
-    """Front and rear sonar topics; unresolved ones are None when not ``required``."""
-    by_name = {t.name: t for t in topics}
-    sonar = {"front": robot.sonar.front_topic, "rear": robot.sonar.rear_topic}
-    for side, name in sonar.items():
-        if name is not None:
-            configured_topic(path, by_name, name, f"sonar.{side}_topic", (RANGE,))
-            reasons[f"sonar_{side}"] = f"robot file sonar.{side}_topic"
-    missing = [side for side, name in sonar.items() if name is None]
-    if not missing:
-        return sonar
-    ranges = [t for t in topics if t.msgtype == RANGE and t.count > 0]
-    ranges = [t for t in ranges if t.name not in sonar.values()]
-    found: dict[str, list[str]] = {"front": [], "rear": []}
-    for t in ranges:
-        which = _side_of(t.name) or _side_of(_frame_id(peek(t.name)))
-        if which is not None:
-            found[which].append(t.name)
-    unknown = []
-    for side in missing:
-        if len(found[side]) == 1:
-            sonar[side] = found[side][0]
-            reasons[f"sonar_{side}"] = f"Range topic whose name or frame_id says {side}"
-        elif required:
-            raise log_error(
-                path,
-                f"cannot tell the {side} sonar among Range topics {topic_listing(ranges)}; set "
-                f"robot file key sonar.{side}_topic (or name another heading source with "
-                "robot file key heading.topic, --heading TOPIC)",
-            )
-        else:
-            unknown.append(side)
-    if unknown and ranges:
-        warnings.warn(
-            f"{path}: cannot tell the {' and '.join(unknown)} sonar among Range topics "
-            f"{topic_listing(ranges)}; not read (set robot file key "
-            f"{', '.join(f'sonar.{side}_topic' for side in unknown)})",
-            UnknownColumnWarning,
-            stacklevel=4,
-        )
-    return sonar
-
-
-def _optional(
-    path: Path, topics: Sequence[TopicInfo], robot: Robot, heading: str | None
-) -> tuple[dict[str, str | None], dict[str, str]]:
-    """Commands, gains, ground truth and odometry topics (None when absent or ambiguous)."""
-    by_name = {t.name: t for t in topics}
-    optional: dict[str, str | None] = {}
-    reasons: dict[str, str] = {}
-    keys: dict[str, tuple[str | None, tuple[str, ...]]] = {
-        "cmd_vel": (robot.topics.cmd_vel, (TWIST, TWIST_STAMPED)),
-        "gains": (robot.topics.gains, (MULTI_ARRAY,)),
-        "ground_truth": (robot.topics.ground_truth, (POSE_STAMPED,)),
-        "odometry": (robot.topics.odometry, (ODOMETRY,)),
-    }
-    for role, (configured, types) in keys.items():
-        if configured is not None:
-            optional[role] = configured_topic(path, by_name, configured, f"topics.{role}", types)
-            reasons[role] = f"robot file topics.{role}"
-            if configured == heading:
-                raise log_error(
-                    path,
-                    f"topic {configured} is named both by robot file key topics.{role} and as "
-                    "the heading reference (heading.topic, --heading); one topic plays one role",
-                )
-            continue
-        candidates = [
-            t for t in topics if t.msgtype in types and t.count > 0 and t.name != heading
-        ]
-        hint = _NAME_HINTS.get(role)
-        if hint is not None:
-            candidates = [t for t in candidates if any(h in t.name.lower() for h in hint)]
-        if role == "ground_truth" and len(candidates) > 1:
-            telling = [t for t in candidates if any(h in t.name.lower() for h in TRUTH_HINTS)]
-            candidates = telling if len(telling) == 1 else candidates
-        if len(candidates) == 1:
-            optional[role] = candidates[0].name
-            reasons[role] = f"the only {candidates[0].msgtype} topic"
-        else:
-            optional[role] = None
-            if candidates:
-                warnings.warn(
-                    f"{path}: several {'/'.join(types)} topics ({topic_listing(candidates)}); "
-                    f"none used for {role}, set robot file key topics.{role}",
-                    UnknownColumnWarning,
-                    stacklevel=4,
-                )
-    return optional, reasons
-
-
-def resolve_topics(path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: Peek) -> TopicMap:
-    """Map topics to roles from the robot file, or detect them when unambiguous.
-
-    The heading source is the two sonars when the log has Range topics (or the robot file
-    names one), else the heading reference of :func:`formats.heading_topics.resolve_heading`
-    (always that one when ``heading.topic`` is set; the sonars are then read too when they
-    can be told apart).
-
-    Raises:
-        LogFormatError: Empty log, missing or mistyped configured topic, or an ambiguous
-            mapping; the message names the file, the topics and the robot-file key to set.
-    """
-    if not topics or sum(t.count for t in topics) == 0:
-        raise log_error(
-            path,
-            "the log holds no messages (needed: sensor_msgs/JointState wheel encoders, robot "
-            "file key wheels.joint_states_topic, and a heading source: sensor_msgs/Range "
-            "sonars, keys sonar.front_topic and sonar.rear_topic, or a LaserScan, Imu, "
-            "PoseStamped or Odometry topic, key heading.topic)",
-        )
-    by_name = {t.name: t for t in topics}
-    reasons: dict[str, str] = {}
-
-    wheels = robot.wheels.joint_states_topic
-    if wheels is not None:
-        configured_topic(path, by_name, wheels, "wheels.joint_states_topic", (JOINT_STATE,))
-        reasons["wheels"] = "robot file wheels.joint_states_topic"
-    else:
-        candidates = [t for t in topics if t.msgtype == JOINT_STATE and t.count > 0]
-        if len(candidates) != 1:
-            shown = candidates or topics
-            raise log_error(
-                path,
-                f"found {len(candidates)} sensor_msgs/JointState topics (topics: "
-                f"{topic_listing(shown)}); set robot file key wheels.joint_states_topic to the "
-                "JointState topic with the wheel joints",
-            )
-        wheels = candidates[0].name
-        reasons["wheels"] = "the only sensor_msgs/JointState topic"
-    left, right = _pick_joints(path, wheels, _joint_names(peek(wheels)), robot)
-    reasons["joints"] = (
-        "robot file wheels.left_joint/right_joint"
-        if robot.wheels.left_joint and robot.wheels.right_joint
-        else "joint names containing 'left' and 'right'"
-    )
-
-    sonars = bool(robot.sonar.front_topic or robot.sonar.rear_topic) or any(
-        t.msgtype == RANGE and t.count > 0 for t in topics
-    )
-    heading = resolve_heading(path, topics, robot, sonars=sonars)
-    if heading is not None:
-        reasons["heading"] = heading[2]
-    sonar = _sonars(path, topics, robot, peek, reasons, required=heading is None)
-    optional, more = _optional(path, topics, robot, heading[0] if heading else None)
-    reasons.update(more)
-    return TopicMap(
-        wheels=wheels,
-        left_joint=left,
-        right_joint=right,
-        front=sonar["front"],
-        rear=sonar["rear"],
-        cmd=optional["cmd_vel"],
-        gains=optional["gains"],
-        truth=optional["ground_truth"],
-        odometry=optional["odometry"],
-        heading=heading[0] if heading else None,
-        heading_type=heading[1] if heading else None,
-        reasons=reasons,
-    )
-
-
-_NAME_HINTS = {"gains": ("gain",), "ground_truth": ("truth", "ground", "mocap")}
-"""Without a robot-file key these roles need a telling topic name: Float64MultiArray and
-PoseStamped are common types (controller commands, goal poses) that must not be mistaken.
-Among several ground-truth candidates the only one named ``truth`` or ``ground`` wins (a
-``/mocap/pose`` beside ``/ground_truth/pose`` is a heading reference)."""
 
 
 def _stamp(message: Any, log_ns: int) -> int:
@@ -415,7 +196,7 @@ class RunAccumulator:
             )
 
     def _add_joints(self, stamp: int, message: Any) -> None:
-        names = _joint_names(message)
+        names = joint_names(message)
         left, right = self.mapping.left_joint, self.mapping.right_joint
         cached = self._index
         if (
