@@ -88,15 +88,23 @@ from formats.robot import (
     parse_robot,
     robot_yaml,
 )
+from formats.ros_write import (
+    HEADING_DEFAULTS,
+)
 from formats.run import (
     RunLog,
     RunMetadata,
     SonarChannel,
 )
+from formats.topic_map import (
+    HEADING_TYPES,
+)
 
 __all__ = [
     "CSV_COLUMNS",
     "DEFAULT_LIMITS",
+    "HEADING_DEFAULTS",
+    "HEADING_TYPES",
     "KINDS",
     "MULTIPLIER_KEYS",
     "READERS",

@@ -4,7 +4,8 @@ Accepted message types (robot file key ``heading.topic``, CLI flag ``--heading T
 
 - ``sensor_msgs/msg/LaserScan`` -> :attr:`formats.run.RunLog.scan`: ranges as recorded (the
   channel turns ``inf``, NaN and out-of-limit beams into NaN); scans with fewer beams than
-  the widest are padded with NaN.
+  the widest are padded with NaN (refused when the padding would need over 4 times the
+  recorded beams: a damaged beam count).
 - ``sensor_msgs/msg/Imu`` -> :attr:`formats.run.RunLog.imu`: the orientation is NaN when the
   message says it has none (``orientation_covariance[0] == -1``, per the message's
   documentation) or when it is not finite.
@@ -61,6 +62,10 @@ TRUTH_HINTS = ("truth", "ground")
 """A PoseStamped topic whose name contains one of these is the ground truth, not a source."""
 
 _KEY = "heading.topic (or --heading TOPIC)"
+
+_PAD_FACTOR, _PAD_FREE = 4, 1 << 20
+"""Padded scans may hold at most 4 times the beams recorded (or 2^20 values): one damaged
+scan claiming millions of beams must not make every other scan that wide in memory."""
 
 HeadingChoice = tuple[str, str, str]
 """``(topic, message type, why)`` of the heading-reference role."""
@@ -230,7 +235,15 @@ class HeadingSeries:
         frame = self.frame_id or ""
         if self.msgtype == LASER_SCAN:
             beams = np.frombuffer(self.beams, dtype=np.int64)
-            grid = np.full((t.size, int(beams.max(initial=0))), np.nan)
+            width = int(beams.max(initial=0))
+            if t.size * width > max(_PAD_FACTOR * int(beams.sum()), _PAD_FREE):
+                raise log_error(
+                    self.path,
+                    f"topic {self.topic}: LaserScan beam counts vary too much to pad (the "
+                    f"widest of {t.size} scans has {width} beams, the scans {beams.sum()} "
+                    "in all)",
+                )
+            grid = np.full((t.size, width), np.nan)
             rows = np.repeat(np.arange(t.size), beams)
             starts = np.repeat(np.cumsum(beams) - beams, beams)
             grid[rows, np.arange(rows.size) - starts] = np.frombuffer(self.ranges, np.float64)

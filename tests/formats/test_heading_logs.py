@@ -22,11 +22,13 @@ from tests.formats.heading_fixtures import (
     NAN,
     ODOM,
     POSE,
+    SCAN,
     SCANS,
     YAWS,
     imu_events,
     odometry,
     pose_stamped,
+    scan,
     slam_events,
     stamp,
     wheels,
@@ -299,3 +301,16 @@ def test_inspect_shows_the_heading_role_and_why(tmp_path):
     refused = inspect_log(write_events(tmp_path / "bare", "mcap", wheels))
     assert "no heading source" in refused.error
     assert "/wheels" in {t.name for t in refused.topics}
+
+
+def test_one_scan_far_wider_than_the_rest_is_refused_not_padded(tmp_path):
+    def events(ts):
+        out = wheels(ts)
+        for k in range(40):
+            width = 200_000 if k == 7 else 360
+            out.append(("/scan", SCAN, stamp(k), scan(ts, stamp(k), np.ones(width))))
+        return out
+
+    path = write_events(tmp_path, "mcap", events)
+    with pytest.raises(LogFormatError, match=r"/scan: LaserScan beam counts vary too much"):
+        read_log(path)
