@@ -22,6 +22,8 @@ __all__ = ["ImuChannel", "PoseChannel", "ScanChannel"]
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
+_POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "nav_msgs/msg/Odometry")
+
 
 def _frozen(array: Any, dtype: type, name: str) -> Any:
     try:
@@ -163,6 +165,10 @@ class PoseChannel:
         """Validate shapes and freeze the arrays."""
         t = _times(self.time_ns, "pose")
         object.__setattr__(self, "time_ns", t)
+        if self.msgtype not in _POSE_TYPES:
+            raise RunModelError(
+                f"pose: msgtype {self.msgtype!r} is not one of {', '.join(_POSE_TYPES)}"
+            )
         p = _frozen(self.pose, np.float64, "pose")
         if p.shape != (t.size, 3) or not np.all(np.isfinite(p)):
             raise RunModelError(f"pose: expected {t.size} finite (x, y, yaw) rows")

@@ -130,7 +130,9 @@ def resolve_heading(
                 f"({topic_listing(found)}); name one with robot file key {_KEY}",
             )
         if found:
-            return found[0].name, msgtype, f"the only {msgtype} topic ({why})"
+            odometry = any(t.msgtype == ODOMETRY for t in topics)
+            note = "; nav_msgs/Odometry is never picked automatically" if odometry else ""
+            return found[0].name, msgtype, f"the only {msgtype} topic ({why}{note})"
     raise log_error(
         path,
         "no heading source: no sensor_msgs/Range sonar topics and no sensor_msgs/LaserScan, "

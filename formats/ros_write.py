@@ -96,7 +96,8 @@ def heading_topics(run: RunLog, robot: Robot) -> dict[str, str]:
     """Topic per heading channel the run holds (``scan``, ``imu``, ``reference``).
 
     Raises:
-        OutputError: Two channels (or a channel and another role) would share one topic.
+        OutputError: Two channels (or a channel and another role the run writes) would share
+            one topic.
     """
     present = [name for name in ("scan", "imu", "reference") if getattr(run, name) is not None]
     out = {}
@@ -105,8 +106,16 @@ def heading_topics(run: RunLog, robot: Robot) -> dict[str, str]:
         out[name] = HEADING_DEFAULTS[channel.msgtype if name == "reference" else name]
     if present and robot.heading.topic is not None:
         out[present[0]] = robot.heading.topic
-    used = [v for k, v in topic_names(robot).items() if not k.endswith("_joint")]
-    taken = used + list(out.values())
+    written = {
+        "wheels": True,
+        "sonar_front": run.sonar_front.time_ns.size > 0,
+        "sonar_rear": run.sonar_rear.time_ns.size > 0,
+        "cmd_vel": run.commands is not None,
+        "gains": run.gains is not None,
+        "ground_truth": run.truth is not None,
+    }
+    taken = [v for k, v in topic_names(robot).items() if written.get(k, False)]
+    taken += list(out.values())
     clash = sorted({topic for topic in out.values() if taken.count(topic) > 1})
     if clash:
         raise OutputError(

@@ -117,3 +117,8 @@ def test_pose_refusals(time_ns, pose, message):
 def test_pose_keeps_its_message_type_and_frame():
     pose = PoseChannel(T3, np.ones((3, 3)), "nav_msgs/msg/Odometry", "odom")
     assert (pose.msgtype, pose.frame_id) == ("nav_msgs/msg/Odometry", "odom")
+
+
+def test_pose_message_type_must_be_pose_stamped_or_odometry():
+    with pytest.raises(RunModelError, match=r"msgtype 'geometry_msgs/PoseStamped' is not one of"):
+        PoseChannel(T3, np.zeros((3, 3)), "geometry_msgs/PoseStamped")

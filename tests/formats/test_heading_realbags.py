@@ -117,6 +117,8 @@ def test_real_imu_is_the_heading_and_the_controller_odometry_is_not(tmp_path):
     run = read_log(path)
     roles = {role: topic for role, topic, _ in run.metadata.mapping}
     assert roles["heading"] == "/imu/data"
+    (why,) = [why for role, _, why in run.metadata.mapping if role == "heading"]
+    assert why.endswith("nav_msgs/Odometry is never picked automatically)")
     assert roles["odometry"] == JACKAL_ODOM  # onboard odometry, interpolated, not a reference
     assert run.imu.time_ns.size == COUNTS[(JACKAL, "/imu/data")]
     assert run.reference is None

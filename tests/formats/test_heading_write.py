@@ -215,3 +215,9 @@ def test_all_three_channels_go_to_their_own_topics(tmp_path):
     pose = read_log(path, Robot(heading=HeadingParams(topic="/mocap/pose")))
     _same(pose.reference, run.reference)
     assert math.isfinite(pose.reference.pose[0, 2])
+
+
+def test_a_heading_topic_named_like_an_unwritten_role_is_fine(tmp_path):
+    robot = Robot(heading=HeadingParams(topic="/ground_truth/pose"))  # the run has no truth
+    back = _roundtrip(tmp_path, "ros1", _run("pose"), robot)
+    _same(back.reference, _run("pose").reference)
