@@ -22,6 +22,8 @@ __all__ = ["ImuChannel", "PoseChannel", "ScanChannel"]
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
+_POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "nav_msgs/msg/Odometry")
+
 
 def _frozen(array: Any, dtype: type, name: str) -> Any:
     try:
@@ -74,7 +76,13 @@ class ScanChannel:
             if column.shape != t.shape or not np.all(np.isfinite(column)):
                 raise RunModelError(f"scan {name}: expected {t.size} finite values")
             object.__setattr__(self, name, column)
-        ranges = np.array(self.ranges, dtype=np.float64).reshape(t.size, -1)
+        ranges = _frozen(self.ranges, np.float64, "scan ranges").copy()
+        if ranges.ndim != 2 or ranges.shape[0] != t.size:
+            raise RunModelError(
+                f"scan ranges: expected shape ({t.size}, n_beams), got {ranges.shape}"
+            )
+        if np.any(self.range_min < 0) or np.any(self.range_max < self.range_min):
+            raise RunModelError("scan range limits: expected 0 <= range_min <= range_max")
         bad = ~np.isfinite(ranges) | (ranges < self.range_min[:, None])
         bad |= ranges > self.range_max[:, None]
         ranges[bad] = np.nan
@@ -120,6 +128,11 @@ class ImuChannel:
             )
         if not np.all(np.isfinite(w)):
             raise RunModelError("imu angular_velocity: non-finite value")
+        finite = np.isfinite(q)
+        if np.any(np.isinf(q)) or np.any(finite.any(axis=1) & ~finite.all(axis=1)):
+            raise RunModelError(
+                "imu orientation: each quaternion must be finite, or all NaN when absent"
+            )
         object.__setattr__(self, "orientation", q)
         object.__setattr__(self, "angular_velocity", w)
 
@@ -152,6 +165,10 @@ class PoseChannel:
         """Validate shapes and freeze the arrays."""
         t = _times(self.time_ns, "pose")
         object.__setattr__(self, "time_ns", t)
+        if self.msgtype not in _POSE_TYPES:
+            raise RunModelError(
+                f"pose: msgtype {self.msgtype!r} is not one of {', '.join(_POSE_TYPES)}"
+            )
         p = _frozen(self.pose, np.float64, "pose")
         if p.shape != (t.size, 3) or not np.all(np.isfinite(p)):
             raise RunModelError(f"pose: expected {t.size} finite (x, y, yaw) rows")
