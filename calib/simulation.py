@@ -149,12 +149,17 @@ def sim_robot(config: SimConfig) -> Robot:
     """The robot description of a simulated run, sensor mountings included.
 
     :func:`calib.robot_config.robot_from_sim` with the laser's and the IMU's mountings when
-    the run has them.
+    the run has them. A run with a laser names its scan topic ``/scan`` as ``heading.topic``
+    (a wall run also has sonars, which would otherwise be the heading source).
     """
     robot = robot_from_sim(config)
     if config.laser is not None:
         laser = config.laser
-        robot = replace(robot, laser=replace(robot.laser, x=laser.x, y=laser.y, yaw=laser.yaw))
+        robot = replace(
+            robot,
+            laser=replace(robot.laser, x=laser.x, y=laser.y, yaw=laser.yaw),
+            heading=replace(robot.heading, topic="/scan"),
+        )
     if config.imu is not None:
         imu = config.imu
         robot = replace(robot, imu=replace(robot.imu, roll=imu.roll, pitch=imu.pitch, yaw=imu.yaw))
