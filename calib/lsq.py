@@ -1,5 +1,12 @@
 """Maximum-likelihood estimate of the diameter ratio from a sonar wall run.
 
+This is the sonar-only estimator on :class:`calib.crlb.WallRunData` (with slip break
+offsets and a heading-only mode). The general estimator over every heading source, with the
+wheelbase, the absolute scale and pooled runs, is :func:`estimate_lsq_runs` of
+:mod:`calib.lsq_runs` (re-exported here with :func:`run_data`, :class:`RunData` and
+:class:`LsqResult`); on a sonar wall run with the wheelbase refused both give the same
+estimate.
+
 Uses everything the run holds: per-wheel encoder travel, every sonar heading and every sonar
 distance, through the model of :mod:`calib.crlb` (true heading = encoder heading plus the
 drift ``delta [s_R + s_L] / b``; distance = ``d_0`` minus the lateral travel integrated from
@@ -48,20 +55,26 @@ from calib.crlb import (
     ratio_from_delta,
 )
 from calib.extract import sonar_orientations
+from calib.lsq_model import RunData, RunDataError, robust_sigma, run_data
+from calib.lsq_runs import LsqResult, estimate_lsq_runs, ratio_crlb_for
 from formats.robot import Robot
 from formats.run import RunLog
 from replay._types import ArrayLike, BoolArray, FloatArray
 
-__all__ = ["LsqEstimate", "estimate_lsq", "robust_sigma", "wall_run_data"]
+__all__ = [
+    "LsqEstimate",
+    "LsqResult",
+    "RunData",
+    "RunDataError",
+    "estimate_lsq",
+    "estimate_lsq_runs",
+    "ratio_crlb_for",
+    "robust_sigma",
+    "run_data",
+    "wall_run_data",
+]
 
-_MAD = 1.482602218505602  # 1 / Phi^-1(3/4): MAD to sigma for Gaussian noise
 _TINY = 1e-12  # floor of a noise sigma (rad or m): noise-free synthetic inputs
-
-
-def robust_sigma(residuals: ArrayLike) -> float:
-    """``1.4826 median(|r - median(r)|)``, floored at 1e-12 (units of ``residuals``)."""
-    r = np.asarray(residuals, dtype=np.float64)
-    return max(_MAD * float(np.median(np.abs(r - np.median(r)))), _TINY)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,361 @@
+"""Measurement model of the general least-squares estimate, for every heading source.
+
+Derivation. The encoders with the nominal diameter give each wheel's travel ``s_L(t)``,
+``s_R(t)`` (m). Three robot unknowns relate them to the ground:
+
+- ``delta``: the diameter imbalance, true travel ``s_R' = mu (1 + delta) s_R`` and
+  ``s_L' = mu (1 - delta) s_L``, so ``q = d_R / d_L = (1 + delta) / (1 - delta)``;
+- ``mu``: the absolute scale, the true mean diameter over the nominal one;
+- ``g = 1 + gamma_b``: the scale of ``r / b``, with the true wheelbase ``b = b_nom mu / g``
+  (``b_nom / g`` when the nominal mean diameter is right, ``mu = 1``).
+
+Per encoder step with ``D = ds_R - ds_L`` and ``S = ds_R + ds_L`` (m) the true heading change
+is ``(ds_R' - ds_L') / b = g (D + delta S) / b_nom`` (``mu`` cancels) and the true centre
+travel ``dc = (ds_R' + ds_L') / 2 = mu (S + delta D) / 2``. Summed from the first sample::
+
+    theta(t) = theta_0 + g [E(t) + delta T(t)],  E = sum D / b_nom,  T = sum S / b_nom
+    X(t) = sum dc cos(mid) sinc(dth / 2),  Y(t) = sum dc sin(mid) sinc(dth / 2)
+
+(exact arcs over each step, ``mid`` the heading at the step's middle). At ``g = mu = 1`` this
+is the sonar model of :mod:`calib.crlb`. Measurements by series kind (nuisance in brackets):
+
+- ``wall`` [``theta_0``, ``d_0``, ``beta``]: heading ``theta + beta`` and lateral distance
+  ``d_0 - side Y - m cos(theta + beta)`` (``m`` the series' ``mount_offset``, ``beta`` a
+  sensor yaw; Y measured along the wall, ``theta`` relative to it);
+- ``heading`` [``theta_0``]: yaw ``theta`` in a fixed frame (the frame's yaw is in
+  ``theta_0``);
+- ``gyro`` [``theta_0``, ``b_g``]: ``theta + b_g (t - t_1)``, ``b_g`` a constant rate bias
+  (rad/s), ``t_1`` the first measurement's time;
+- ``pose`` without a position [``theta_0``]: as ``heading``;
+- ``pose`` with a position [``theta_0``, ``x_0``, ``y_0``, ``beta``]: yaw ``theta + beta``
+  and position ``(x_0 + X, y_0 + Y)``. Yaw and position share the fixed frame, so the
+  integration runs along ``theta`` itself, ``theta_0`` being the initial heading in that frame;
+  ``beta`` is the yaw of the tracked body frame relative to the robot's x axis, told from
+  ``theta_0`` by the direction the position moves in. The position fixes ``mu``.
+
+Every prediction is interpolated linearly between the encoder samples at the measurement
+times. The Jacobian is analytic (the chord factor's derivative included).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from calib.crlb import WallRunDataError
+from formats.absolute import AbsoluteSeries
+from formats.robot import Robot
+from formats.run import RunLog
+from replay._types import ArrayLike, FloatArray, IntArray
+
+__all__ = [
+    "Block",
+    "RunData",
+    "RunDataError",
+    "nuisance_names",
+    "robust_sigma",
+    "run_data",
+    "run_model",
+]
+
+_MAD = 1.482602218505602  # 1 / Phi^-1(3/4): MAD to sigma for Gaussian noise
+_TINY = 1e-12  # floor of a noise sigma (rad or m): noise-free synthetic inputs
+N_GLOBAL = 3  # delta, g, mu
+
+
+class RunDataError(WallRunDataError):
+    """A run's encoders and absolute series cannot be used by the estimate."""
+
+
+def robust_sigma(residuals: ArrayLike) -> float:
+    """``1.4826 median(|r - median(r)|)``, floored at 1e-12 (units of ``residuals``)."""
+    r = np.asarray(residuals, dtype=np.float64)
+    return max(_MAD * float(np.median(np.abs(r - np.median(r)))), _TINY)
+
+
+def _frozen(value: ArrayLike | None) -> FloatArray | None:
+    if value is None:
+        return None
+    out = np.array(value, dtype=np.float64)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class RunData:
+    """One run's encoders and absolute measurements, as the model uses them.
+
+    Build with :func:`run_data`. Attributes:
+        time: Encoder sample times from the run's first sample (s), shape ``(n,)``.
+        travel: Cumulative wheel travel ``(s_L, s_R)`` with the nominal diameter (m),
+            shape ``(n, 2)``.
+        wheelbase: Nominal wheelbase ``b_nom`` (m).
+        kind: Series kind (``wall``, ``heading``, ``gyro``, ``pose``).
+        sensor: Sensor name of the series (``sonar``, ``laser``, ``imu``, ...).
+        meas_time: Measurement times (s, same clock as ``time``), shape ``(k,)``.
+        heading: Measured heading (rad), shape ``(k,)``.
+        heading_sigma: Relative weights of the headings (rad), shape ``(k,)``.
+        lateral: Wall distance (m), ``(k,)``, wall kind only.
+        lateral_sigma: Its relative weights (m), or None.
+        position: Position ``(x, y)`` (m), ``(k, 2)``, pose kind with a position only.
+        position_sigma: Its relative weights (m), ``(k,)``, or None.
+        side: +1 wall on the left, -1 on the right (wall kind), else 0.
+        mount_offset: Sensor offset from the centre line that ``lateral`` includes (m).
+        source: Where the series came from (for messages).
+    """
+
+    time: FloatArray
+    travel: FloatArray
+    wheelbase: float
+    kind: str
+    sensor: str
+    meas_time: FloatArray
+    heading: FloatArray
+    heading_sigma: FloatArray
+    lateral: FloatArray | None = None
+    lateral_sigma: FloatArray | None = None
+    position: FloatArray | None = None
+    position_sigma: FloatArray | None = None
+    side: int = 0
+    mount_offset: float = 0.0
+    source: str = ""
+    _cum: tuple[FloatArray, FloatArray, FloatArray, FloatArray] = field(
+        init=False, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        """Copy, freeze and check the arrays."""
+        for name in (
+            "time", "travel", "meas_time", "heading", "heading_sigma",
+            "lateral", "lateral_sigma", "position", "position_sigma",
+        ):  # fmt: skip
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+        n, k = self.time.size, self.meas_time.size
+        if n < 2 or self.travel.shape != (n, 2) or not np.all(np.diff(self.time) > 0):
+            raise RunDataError("need >= 2 increasing encoder samples and travel (n, 2)")
+        if k < 3 or self.heading.shape != (k,) or self.heading_sigma.shape != (k,):
+            raise RunDataError(f"{self.source or self.sensor}: need >= 3 measurements, got {k}")
+        if self.meas_time[0] < self.time[0] or self.meas_time[-1] > self.time[-1]:
+            raise RunDataError("measurement times must lie within the encoder samples")
+        if not self.wheelbase > 0:
+            raise RunDataError("the nominal wheelbase must be positive (m)")
+        if self.kind == "wall" and (self.lateral is None or self.side not in (1, -1)):
+            raise RunDataError("a wall series needs lateral distances and a side")
+        step = np.diff(self.travel, axis=0)
+        d, s = step[:, 1] - step[:, 0], step[:, 1] + step[:, 0]
+        cum_e = np.concatenate([[0.0], np.cumsum(d)]) / self.wheelbase
+        cum_t = np.concatenate([[0.0], np.cumsum(s)]) / self.wheelbase
+        object.__setattr__(self, "_cum", (d, s, cum_e, cum_t))
+
+    @property
+    def has_position(self) -> bool:
+        """Whether the run carries positions (pose kind)."""
+        return self.position is not None
+
+    @property
+    def wheel_steps(self) -> tuple[FloatArray, FloatArray]:
+        """Per encoder step ``(D, S) = (ds_R - ds_L, ds_R + ds_L)`` (m), shape ``(n - 1,)``."""
+        return self._cum[0], self._cum[1]
+
+    @property
+    def encoder_heading(self) -> FloatArray:
+        """``E(t) = [s_R - s_L](t) / b_nom`` from the first sample (rad), shape ``(n,)``."""
+        return self._cum[2]
+
+    @property
+    def travel_sum(self) -> FloatArray:
+        """``T(t) = [s_R + s_L](t) / b_nom`` from the first sample (rad), shape ``(n,)``."""
+        return self._cum[3]
+
+
+def run_data(run: RunLog, robot: Robot, series: AbsoluteSeries) -> RunData:
+    """The model's inputs: the run's encoders and one absolute series of it.
+
+    Wheel travel uses the robot file's nominal diameter and counts per revolution;
+    measurements outside the encoder samples are dropped.
+
+    Raises:
+        RunDataError: Fewer than three measurements within the encoder samples.
+    """
+    t0 = int(run.time_ns[0])
+    time = (run.time_ns - t0).astype(np.float64) * 1e-9
+    rim = math.pi * robot.wheel_diameter / robot.encoder_counts_per_rev
+    ticks = run.ticks.astype(np.float64)
+    at = (series.time_ns - t0).astype(np.float64) * 1e-9
+    keep = (at >= time[0]) & (at <= time[-1])
+
+    def pick(value: FloatArray | None) -> FloatArray | None:
+        return None if value is None else np.asarray(value[keep], dtype=np.float64)
+
+    return RunData(
+        time=time,
+        travel=(ticks - ticks[0]) * rim,
+        wheelbase=robot.wheelbase,
+        kind=series.kind,
+        sensor=series.sensor,
+        meas_time=at[keep],
+        heading=series.heading[keep],
+        heading_sigma=series.heading_sigma[keep],
+        lateral=pick(series.lateral),
+        lateral_sigma=pick(series.lateral_sigma),
+        position=pick(series.position),
+        position_sigma=pick(series.position_sigma),
+        side=series.side,
+        mount_offset=series.mount_offset,
+        source=f"{series.sensor} {series.source}".strip(),
+    )
+
+
+def nuisance_names(data: RunData) -> tuple[str, ...]:
+    """Nuisance parameters of the run's model, in order (see the module docstring)."""
+    if data.kind == "wall":
+        return ("theta0", "d0", "beta")
+    if data.kind == "gyro":
+        return ("theta0", "gyro_bias")
+    if data.kind == "pose" and data.has_position:
+        return ("theta0", "x0", "y0", "beta")
+    return ("theta0",)
+
+
+@dataclass(frozen=True)
+class Block:
+    """Predictions of one measured quantity of a run and their Jacobian.
+
+    Attributes:
+        quantity: ``heading``, ``gyro`` (a gyro series' heading), ``lateral`` or
+            ``position`` (x values then y values).
+        measured: Measured values (rad or m), shape ``(m,)``.
+        weight: Relative standard deviations (rad or m), shape ``(m,)``.
+        predicted: Predicted values, shape ``(m,)``.
+        jac: Jacobian over the local vector ``[delta, g, mu, *nuisance]``, shape ``(m, p)``.
+    """
+
+    quantity: str
+    measured: FloatArray
+    weight: FloatArray
+    predicted: FloatArray
+    jac: FloatArray
+
+
+def _interp(data: RunData) -> tuple[IntArray, FloatArray]:
+    t = data.time
+    i = np.clip(np.searchsorted(t, data.meas_time, side="right") - 1, 0, t.size - 2)
+    return i, np.asarray((data.meas_time - t[i]) / (t[i + 1] - t[i]), dtype=np.float64)
+
+
+def _travel_xy(
+    data: RunData, theta: FloatArray, d_theta: FloatArray, glob: tuple[float, float, float]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``X, Y`` at the encoder samples (m) and their derivatives over delta, g, mu, theta0."""
+    delta, g, mu = glob
+    d, s = data.wheel_steps
+    b = data.wheelbase
+    dth = g * (d + delta * s) / b
+    h = 0.5 * dth
+    mid = theta[:-1] + h
+    chord = np.sinc(h / math.pi)
+    small = np.abs(h) < 1e-4
+    h_safe = np.where(small, 1.0, h)
+    dchord_dh = np.where(small, -h / 3.0, (h * np.cos(h) - np.sin(h)) / h_safe**2)
+    dc = 0.5 * mu * (s + delta * d)
+    d_dth = np.zeros((d.size, 4))
+    d_dth[:, 0] = g * s / b
+    d_dth[:, 1] = (d + delta * s) / b
+    d_mid = d_theta[:-1] + 0.5 * d_dth
+    d_chord = (0.5 * dchord_dh)[:, None] * d_dth
+    d_dc = np.zeros((d.size, 4))
+    d_dc[:, 0] = 0.5 * mu * d
+    d_dc[:, 2] = 0.5 * (s + delta * d)
+    cos_m, sin_m = np.cos(mid), np.sin(mid)
+    step_x, step_y = dc * cos_m * chord, dc * sin_m * chord
+    d_x = (
+        (cos_m * chord)[:, None] * d_dc
+        - (dc * sin_m * chord)[:, None] * d_mid
+        + (dc * cos_m)[:, None] * d_chord
+    )
+    d_y = (
+        (sin_m * chord)[:, None] * d_dc
+        + (dc * cos_m * chord)[:, None] * d_mid
+        + (dc * sin_m)[:, None] * d_chord
+    )
+    zero = np.zeros((1, 4))
+    return (
+        np.concatenate([[0.0], np.cumsum(step_x)]),
+        np.concatenate([[0.0], np.cumsum(step_y)]),
+        np.vstack([zero, np.cumsum(d_x, axis=0)]),
+        np.vstack([zero, np.cumsum(d_y, axis=0)]),
+    )
+
+
+def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
+    """Predicted measurements of one run and their Jacobian.
+
+    Args:
+        data: The run.
+        params: Local vector ``[delta, g, mu, *nuisance]`` (see :func:`nuisance_names`;
+            rad, m, rad/s).
+
+    Returns:
+        One block per measured quantity: the headings first, then lateral distances (wall)
+        or positions (pose with a position).
+    """
+    x = np.asarray(params, dtype=np.float64)
+    names = nuisance_names(data)
+    p = N_GLOBAL + len(names)
+    if x.shape != (p,):
+        raise RunDataError(f"{data.kind} run: parameter vector needs {p} entries, got {x.shape}")
+    delta, g, mu = float(x[0]), float(x[1]), float(x[2])
+    nuis = dict(zip(names, (float(v) for v in x[N_GLOBAL:]), strict=True))
+    col = {name: N_GLOBAL + j for j, name in enumerate(names)}
+    e, tt = data.encoder_heading, data.travel_sum
+    theta = nuis["theta0"] + g * (e + delta * tt)
+    d_theta = np.zeros((data.time.size, 4))  # over delta, g, mu, theta0
+    d_theta[:, 0], d_theta[:, 1], d_theta[:, 3] = g * tt, e + delta * tt, 1.0
+    i, w = _interp(data)
+
+    def at(values: FloatArray) -> FloatArray:
+        if values.ndim == 1:
+            return np.asarray((1.0 - w) * values[i] + w * values[i + 1], dtype=np.float64)
+        return np.asarray((1.0 - w)[:, None] * values[i] + w[:, None] * values[i + 1])
+
+    def local(jac4: FloatArray) -> FloatArray:
+        out = np.zeros((jac4.shape[0], p))
+        out[:, :N_GLOBAL] = jac4[:, :N_GLOBAL]
+        out[:, col["theta0"]] = jac4[:, 3]
+        return out
+
+    th_m = at(theta)
+    jac_h = local(at(d_theta))
+    beta = nuis.get("beta", 0.0)
+    if "beta" in col:
+        jac_h[:, col["beta"]] = 1.0
+    heading_pred = th_m + beta
+    quantity = "heading"
+    if data.kind == "gyro":
+        quantity = "gyro"
+        since = data.meas_time - data.meas_time[0]
+        heading_pred = heading_pred + nuis["gyro_bias"] * since
+        jac_h[:, col["gyro_bias"]] = since
+    blocks = [Block(quantity, data.heading, data.heading_sigma, heading_pred, jac_h)]
+    if data.kind == "wall" and data.lateral is not None and data.lateral_sigma is not None:
+        _, y, _, d_y = _travel_xy(data, theta, d_theta, (delta, g, mu))
+        m, face = data.mount_offset, theta + beta
+        lat = -data.side * y - m * np.cos(face)
+        d_lat = -data.side * d_y + (m * np.sin(face))[:, None] * d_theta
+        jac_l = local(at(d_lat))
+        jac_l[:, col["d0"]] = 1.0
+        jac_l[:, col["beta"]] = at(m * np.sin(face))
+        pred = at(lat) + nuis["d0"]
+        blocks.append(Block("lateral", data.lateral, data.lateral_sigma, pred, jac_l))
+    if data.position is not None and data.position_sigma is not None:
+        x_t, y_t, d_x, d_y = _travel_xy(data, theta, d_theta, (delta, g, mu))
+        jac_x, jac_y = local(at(d_x)), local(at(d_y))
+        jac_x[:, col["x0"]] = 1.0
+        jac_y[:, col["y0"]] = 1.0
+        pred = np.concatenate([at(x_t) + nuis["x0"], at(y_t) + nuis["y0"]])
+        measured = np.concatenate([data.position[:, 0], data.position[:, 1]])
+        weight = np.tile(data.position_sigma, 2)
+        blocks.append(Block("position", measured, weight, pred, np.vstack([jac_x, jac_y])))
+    return tuple(blocks)

@@ -1,0 +1,378 @@
+"""Maximum-likelihood diameter ratio (and wheelbase, scale) from any heading source, pooled.
+
+Model: :mod:`calib.lsq_model`; pooling of runs: :mod:`calib.pooling`. Procedure:
+
+1. Start: a linear fit of the headings at ``g = mu = 1`` (``delta``, ``theta_0``, gyro
+   biases), the distance and position offsets from median residuals.
+2. Robust rounds, as in :mod:`calib.lsq`: each noise group's scale (``"<sensor> <quantity>"``)
+   from the residuals' ``1.4826 MAD``, the per-sample sigmas of the series acting as
+   relative weights; ``scipy.optimize.least_squares`` with the Huber loss (``f_scale`` in
+   sigmas) and the analytic Jacobian, repeated until the scales change by < 1 %.
+3. Outliers: residuals beyond ``outlier_threshold`` MAD sigmas. Final noise per group: the
+   RMS of its inlier residuals, ``sqrt(sum r^2 / (n_c - p n_c / n))``.
+4. Interval: ``C = (J^T W J)^-1`` over the inliers at the solution, ``W`` the inverse squared
+   final noise; ``delta +- t_{0.975, n - p} sqrt(C_00)`` mapped through
+   ``q = (1 + delta) / (1 - delta)``; ``sigma = 2 sqrt(C_00) / (1 - delta)^2``. The wheelbase
+   ``b_nom mu / g`` gets ``+- t sd`` with ``sd`` by the delta method from ``C``.
+5. Bound: the same information over all measurements (outliers included) with the final
+   noise; ``sigma_over_crlb = sigma / crlb``.
+
+Conditioning (checked with the information at the solution; a refused parameter is fixed
+and the fit repeated; at the start point, whose noise the start's misfit inflates, only
+parameters ten times beyond the limit are dropped before fitting):
+
+- ``g``: refused when its relative standard deviation (= that of the wheelbase) exceeds
+  :data:`MAX_RELATIVE_SD` (1 %): "no turns: the wheelbase is not observable"; ``g = 1``
+  (the nominal wheelbase) and the ratio is still estimated.
+- ``mu``: with ``scale=True`` and no run with a position: "no position: the absolute scale
+  is not observable"; with positions and a relative standard deviation above 1 %: "the
+  positions do not determine the absolute scale". ``mu = 1`` then.
+- gyro bias: when estimating it inflates the ratio's standard deviation more than
+  :data:`MAX_BIAS_INFLATION` (10) times over a known bias, the two are collinear: "no stops
+  or speed changes: the gyro bias cannot be told from the ratio"; the ratio is then not
+  determined (``ratio_determined`` False, ratio NaN) and the rest is still reported.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize, stats
+
+from calib.crlb import ratio_from_delta
+from calib.lsq_model import RunData, RunDataError, robust_sigma
+from calib.pooling import Layout, Stacked, layout, stack, start_vector
+from replay._types import FloatArray
+
+__all__ = [
+    "BIAS_REFUSED",
+    "MAX_BIAS_INFLATION",
+    "MAX_RELATIVE_SD",
+    "SCALE_REFUSED",
+    "WHEELBASE_REFUSED",
+    "LsqResult",
+    "estimate_lsq_runs",
+    "ratio_crlb_for",
+]
+
+WHEELBASE_REFUSED = "no turns: the wheelbase is not observable"
+BIAS_REFUSED = "no stops or speed changes: the gyro bias cannot be told from the ratio"
+SCALE_REFUSED = "no position: the absolute scale is not observable"
+SCALE_POOR = "the positions do not determine the absolute scale"
+MAX_RELATIVE_SD = 0.01
+MAX_BIAS_INFLATION = 10.0
+_TINY = 1e-12
+
+
+@dataclass(frozen=True)
+class LsqResult:
+    """A pooled least-squares estimate.
+
+    Attributes:
+        ratio: ``q = d_R / d_L`` (NaN when not determined).
+        ci95: Its 95 % interval.
+        sigma: Its standard deviation (from the covariance at the solution).
+        crlb: Cramér-Rao standard deviation of ``ratio`` with the estimated noise, every
+            measurement counted.
+        sigma_over_crlb: ``sigma / crlb``.
+        wheelbase: True wheelbase ``b_nom mu / g`` (m) when estimated, else None.
+        wheelbase_ci95: Its 95 % interval (m), or None.
+        scale: ``mu``, true mean diameter over the nominal one, when estimated, else None.
+        gyro_bias: The first gyro run's rate bias (rad/s) when estimated, else None.
+        refused: Conditioning messages (see the module docstring).
+        ratio_determined: False when the data cannot tell the ratio (then ``ratio`` is NaN).
+        n_measurements: Scalar measurements (a position counts twice), outliers included.
+        n_outliers: Measurements flagged as outliers.
+        dof: ``n_inliers - p``.
+        noise: Estimated noise per group ``"<sensor> <quantity>"`` (rad or m, at the
+            median relative weight of the group).
+        kinds: Series kinds of the runs, in order.
+        sensors: Sensors of the runs, in order.
+        nuisance: Per run, the estimated nuisance terms (rad, m, rad/s).
+        params: Names of the estimated parameters, in the covariance's order.
+        covariance: Their covariance (units of the parameters).
+    """
+
+    ratio: float
+    ci95: tuple[float, float]
+    sigma: float
+    crlb: float
+    sigma_over_crlb: float
+    wheelbase: float | None
+    wheelbase_ci95: tuple[float, float] | None
+    scale: float | None
+    gyro_bias: float | None
+    refused: tuple[str, ...]
+    ratio_determined: bool
+    n_measurements: int
+    n_outliers: int
+    dof: int
+    noise: dict[str, float]
+    kinds: tuple[str, ...]
+    sensors: tuple[str, ...]
+    nuisance: tuple[dict[str, float], ...] = ()
+    params: tuple[str, ...] = ()
+    covariance: FloatArray | None = None
+
+
+def _inverse(fisher: FloatArray) -> FloatArray:
+    """``fisher^-1`` with column equilibration; inf on the diagonal when singular."""
+    d = np.sqrt(np.maximum(np.diag(fisher), 0.0))
+    if np.any(d == 0):
+        out = np.full_like(fisher, np.nan)
+        np.fill_diagonal(out, math.inf)
+        return out
+    scaled = fisher / np.outer(d, d)
+    if np.linalg.cond(scaled) > 1e14:
+        out = np.full_like(fisher, np.nan)
+        np.fill_diagonal(out, math.inf)
+        return out
+    return np.asarray(np.linalg.inv(scaled) / np.outer(d, d), dtype=np.float64)
+
+
+def _fisher(st: Stacked, sig: FloatArray, rows: np.ndarray | None = None) -> FloatArray:
+    use = np.ones(st.residual.size, bool) if rows is None else rows
+    j = st.jac[use] / sig[st.group[use]][:, None]
+    return np.asarray(j.T @ j, dtype=np.float64)
+
+
+def _group_sigmas(st: Stacked, rows: np.ndarray | None = None) -> FloatArray:
+    use = np.ones(st.residual.size, bool) if rows is None else rows
+    return np.array(
+        [robust_sigma(st.residual[use & (st.group == g)]) for g in range(len(st.groups))]
+    )
+
+
+@dataclass(frozen=True)
+class _Fit:
+    x: FloatArray
+    st: Stacked
+    inlier: np.ndarray
+    sig: FloatArray  # final noise per group
+    cov: FloatArray
+    dof: int
+
+
+def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float) -> _Fit:
+    x = start_vector(runs, lay)
+    st = stack(runs, lay, x)
+    sig = _group_sigmas(st)
+    for _ in range(8):
+        scale = sig
+
+        def fun(z: FloatArray, s: FloatArray = scale) -> FloatArray:
+            now = stack(runs, lay, z)
+            return np.asarray(now.residual / s[now.group], dtype=np.float64)
+
+        def jac(z: FloatArray, s: FloatArray = scale) -> FloatArray:
+            now = stack(runs, lay, z)
+            return np.asarray(now.jac / s[now.group][:, None], dtype=np.float64)
+
+        sol = optimize.least_squares(
+            fun, x, jac=jac, loss="huber", f_scale=f_scale, x_scale="jac",
+            xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=200,
+        )  # fmt: skip
+        x = np.asarray(sol.x, dtype=np.float64)
+        st = stack(runs, lay, x)
+        new = _group_sigmas(st)
+        done = bool(np.all(np.abs(new - sig) <= 0.01 * sig))
+        sig = new
+        if done:
+            break
+    inlier = np.abs(st.residual) <= threshold * sig[st.group]
+    n, p = int(inlier.sum()), lay.size
+    dof = n - p
+    if dof < 1:
+        raise RunDataError(f"{n} inlier measurements are too few for {p} parameters")
+    final = np.empty(len(st.groups))
+    for g in range(len(st.groups)):
+        r = st.residual[inlier & (st.group == g)]
+        share = max(r.size - p * r.size / n, 1.0)
+        final[g] = max(math.sqrt(float(r @ r) / share), _TINY)
+    cov = _inverse(_fisher(st, final, inlier))
+    return _Fit(x, st, inlier, final, cov, dof)
+
+
+def _refusals(lay: Layout, fisher: FloatArray, slack: float = 1.0) -> tuple[bool, bool, bool]:
+    """``(g refused, mu refused, bias collinear)`` from the information matrix.
+
+    ``slack`` widens the limit of ``g`` and ``mu`` (the start point's noise is inflated by
+    the start's misfit, so there only clearly unobservable parameters are dropped).
+    """
+    cov = _inverse(fisher)
+    ig, im = lay.index("g"), lay.index("mu")
+    limit = slack * MAX_RELATIVE_SD
+    bad_g = ig is not None and not math.sqrt(cov[ig, ig]) <= limit
+    bad_mu = im is not None and not math.sqrt(cov[im, im]) <= limit
+    bias = [j for j, n in enumerate(lay.names) if n.endswith(".gyro_bias")]
+    collinear = False
+    if bias:
+        keep = [j for j in range(lay.size) if j not in bias]
+        known = _inverse(fisher[np.ix_(keep, keep)])
+        collinear = not math.sqrt(cov[0, 0]) <= MAX_BIAS_INFLATION * math.sqrt(known[0, 0])
+    return bad_g, bad_mu, collinear
+
+
+def estimate_lsq_runs(
+    runs: Sequence[RunData],
+    *,
+    wheelbase: bool | None = None,
+    scale: bool | None = None,
+    gyro_bias: bool = True,
+    f_scale: float = 1.5,
+    outlier_threshold: float = 4.0,
+) -> LsqResult:
+    """Pooled maximum-likelihood estimate over runs of one robot (module docstring).
+
+    Args:
+        runs: The runs (:func:`calib.lsq_model.run_data`), same nominal wheelbase.
+        wheelbase: Estimate ``g`` (True, refused with a message when not observable), fix it
+            at 1 (False), or None: like True.
+        scale: Estimate ``mu`` (True: refused with a message without positions), fix it
+            (False), or None: when some run has positions.
+        gyro_bias: Whether gyro runs get a rate bias (else it is taken as 0).
+        f_scale: Huber threshold in noise sigmas.
+        outlier_threshold: Residual (MAD sigmas) beyond which a measurement is an outlier.
+
+    Raises:
+        RunDataError: No runs, different nominal wheelbases, or too few measurements.
+    """
+    if not runs:
+        raise RunDataError("no runs to estimate from")
+    b_nom = runs[0].wheelbase
+    if any(abs(r.wheelbase - b_nom) > 1e-12 for r in runs):
+        raise RunDataError("pooled runs must share the nominal wheelbase (one robot)")
+    refused: list[str] = []
+    has_pos = any(r.has_position for r in runs)
+    fit_g = wheelbase is not False
+    fit_mu = has_pos and scale is not False
+    if scale is True and not has_pos:
+        refused.append(SCALE_REFUSED)
+    fit_bias = gyro_bias and any(r.kind == "gyro" for r in runs)
+    collinear, fit = False, None
+    while fit is None:
+        lay = layout(runs, wheelbase=fit_g, scale=fit_mu, gyro_bias=fit_bias)
+        st0 = stack(runs, lay, start_vector(runs, lay))
+        bad_g, bad_mu, _ = _refusals(lay, _fisher(st0, _group_sigmas(st0)), 10.0)
+        if not (bad_g or bad_mu):
+            fit = _fit(runs, lay, f_scale, outlier_threshold)
+            bad_g, bad_mu, collinear = _refusals(lay, _fisher(fit.st, fit.sig, fit.inlier))
+            if bad_g or bad_mu:
+                fit = None
+        if bad_g:
+            fit_g = False
+            refused.append(WHEELBASE_REFUSED)
+        if bad_mu:
+            fit_mu = False
+            refused.append(SCALE_POOR)
+    if collinear:
+        refused.append(BIAS_REFUSED)
+    return _result(runs, lay, fit, refused, not collinear)
+
+
+def _result(
+    runs: Sequence[RunData], lay: Layout, fit: _Fit, refused: list[str], determined: bool
+) -> LsqResult:
+    x, cov = fit.x, fit.cov
+    t95 = float(stats.t.ppf(0.975, fit.dof))
+    delta = float(x[0])
+    nan2 = (math.nan, math.nan)
+    ratio, ci, sigma, crlb = math.nan, nan2, math.nan, math.nan
+    sd = math.sqrt(cov[0, 0]) if np.isfinite(cov[0, 0]) else math.inf
+    if determined and math.isfinite(sd):
+        slope = 2.0 / (1.0 - delta) ** 2
+        ratio = ratio_from_delta(delta)
+        ci = (ratio_from_delta(delta - t95 * sd), ratio_from_delta(delta + t95 * sd))
+        sigma = slope * sd
+        crlb = slope * math.sqrt(_inverse(_fisher(fit.st, fit.sig))[0, 0])
+    else:
+        determined = False
+    ig, im = lay.index("g"), lay.index("mu")
+    g = float(x[ig]) if ig is not None else 1.0
+    mu = float(x[im]) if im is not None else 1.0
+    b_nom = runs[0].wheelbase
+    wb, wb_ci = None, None
+    if ig is not None:
+        wb = b_nom * mu / g
+        grad = np.zeros(lay.size)
+        grad[ig] = -wb / g
+        if im is not None:
+            grad[im] = wb / mu
+        half = t95 * math.sqrt(float(grad @ cov @ grad))
+        wb_ci = (wb - half, wb + half)
+    nuisance = []
+    for r in range(len(runs)):
+        prefix = f"run{r}."
+        nuisance.append(
+            {
+                n[len(prefix) :]: float(x[j])
+                for j, n in enumerate(lay.names)
+                if n.startswith(prefix)
+            }
+        )
+    bias = next((nu["gyro_bias"] for nu in nuisance if "gyro_bias" in nu), None)
+    return LsqResult(
+        ratio=ratio,
+        ci95=ci,
+        sigma=sigma,
+        crlb=crlb,
+        sigma_over_crlb=sigma / crlb if determined else math.nan,
+        wheelbase=wb,
+        wheelbase_ci95=wb_ci,
+        scale=mu if im is not None else None,
+        gyro_bias=bias,
+        refused=tuple(dict.fromkeys(refused)),
+        ratio_determined=determined,
+        n_measurements=int(fit.st.residual.size),
+        n_outliers=int((~fit.inlier).sum()),
+        dof=fit.dof,
+        noise={name: float(fit.sig[g]) for g, name in enumerate(fit.st.groups)},
+        kinds=tuple(r.kind for r in runs),
+        sensors=tuple(r.sensor for r in runs),
+        nuisance=tuple(nuisance),
+        params=lay.names,
+        covariance=cov,
+    )
+
+
+def ratio_crlb_for(
+    runs: Sequence[RunData],
+    noise: float | Mapping[str, float],
+    *,
+    wheelbase: bool = False,
+    scale: bool = False,
+    gyro_bias: bool = True,
+) -> float:
+    """Cramér-Rao standard deviation of ``q`` for ``runs`` at the given noise.
+
+    The information is evaluated at the start point of the runs' own measurements (for
+    noise-free plan runs, the truth), ``g = mu = 1``; measured values enter only there.
+
+    Args:
+        runs: The runs.
+        noise: One noise for every group, or per group: keyed ``"<sensor> <quantity>"``
+            (as :attr:`LsqResult.noise`) or by quantity alone (``heading``, ``gyro``,
+            ``lateral``, ``position``); rad or m at the group's median relative weight.
+        wheelbase: Whether ``g`` is estimated too.
+        scale: Whether ``mu`` is estimated too (needs positions).
+        gyro_bias: Whether gyro runs have a rate bias.
+
+    Raises:
+        RunDataError: A group without a noise.
+    """
+    lay = layout(runs, wheelbase=wheelbase, scale=scale, gyro_bias=gyro_bias)
+    x = start_vector(runs, lay)
+    st = stack(runs, lay, x)
+    sig = np.empty(len(st.groups))
+    for g, name in enumerate(st.groups):
+        if isinstance(noise, (int, float)):
+            sig[g] = float(noise)
+        elif name in noise or name.split()[-1] in noise:
+            sig[g] = float(noise.get(name, noise.get(name.split()[-1], math.nan)))
+        else:
+            raise RunDataError(f"no noise given for {name!r}")
+    var = float(_inverse(_fisher(st, sig))[0, 0])
+    return 2.0 / (1.0 - float(x[0])) ** 2 * math.sqrt(var)

@@ -1,0 +1,173 @@
+"""Pooling several runs of one robot into one parameter vector.
+
+The robot unknowns ``delta`` (always), ``g`` and ``mu`` (when estimated) are shared by all
+runs; each run has its own nuisance terms (:func:`calib.lsq_model.nuisance_names`). The
+global vector is ``[delta, g?, mu?, run_0 nuisance, run_1 nuisance, ...]``; a fixed ``g`` or
+``mu`` is 1 and a fixed gyro bias 0. Measurements are grouped for their noise by sensor and
+quantity (``"sonar heading"``, ``"sonar lateral"``, ``"imu gyro"``, ``"pose position"``):
+each group has one unknown noise scale, shared by the runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.lsq_model import N_GLOBAL, RunData, RunDataError, nuisance_names, run_model
+from replay._types import ArrayLike, FloatArray, IntArray
+
+__all__ = ["Layout", "Stacked", "layout", "stack", "start_vector"]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each parameter sits in the pooled vector.
+
+    Attributes:
+        names: Parameter names, ``run<i>.<name>`` for nuisance terms.
+        columns: Per run, the pooled index of each local parameter ``[delta, g, mu,
+            *nuisance]``, or -1 when fixed.
+        fixed: Per run, the value of each local parameter when fixed (else unused).
+    """
+
+    names: tuple[str, ...]
+    columns: tuple[IntArray, ...]
+    fixed: tuple[FloatArray, ...]
+
+    @property
+    def size(self) -> int:
+        """Length of the pooled vector."""
+        return len(self.names)
+
+    def index(self, name: str) -> int | None:
+        """Pooled index of a parameter, or None when it is not estimated."""
+        return self.names.index(name) if name in self.names else None
+
+    def local(self, run: int, x: FloatArray) -> FloatArray:
+        """Run ``run``'s local vector from the pooled ``x``."""
+        cols = self.columns[run]
+        return np.where(cols >= 0, x[np.maximum(cols, 0)], self.fixed[run])
+
+
+def layout(runs: Sequence[RunData], *, wheelbase: bool, scale: bool, gyro_bias: bool) -> Layout:
+    """The pooled layout for the parameters estimated."""
+    names = ["delta"] + ["g"] * wheelbase + ["mu"] * scale
+    columns, fixed = [], []
+    for r, data in enumerate(runs):
+        local_names = ("delta", "g", "mu", *nuisance_names(data))
+        cols = np.full(len(local_names), -1, dtype=np.int64)
+        values = np.zeros(len(local_names))
+        values[1:3] = 1.0
+        for j, name in enumerate(local_names):
+            if j < N_GLOBAL:
+                if name in names:
+                    cols[j] = names.index(name)
+            elif name != "gyro_bias" or gyro_bias:
+                cols[j] = len(names)
+                names.append(f"run{r}.{name}")
+        columns.append(cols)
+        fixed.append(values)
+    return Layout(tuple(names), tuple(columns), tuple(fixed))
+
+
+@dataclass(frozen=True)
+class Stacked:
+    """All runs' measurements at one parameter vector.
+
+    Attributes:
+        residual: Predicted minus measured, divided by the relative weight (rad or m).
+        jac: Jacobian of ``residual`` over the pooled vector.
+        group: Noise group index of each row.
+        groups: Noise group names (``"<sensor> <quantity>"``).
+        run: Run index of each row.
+        weight: Relative weight of each row (rad or m).
+        rel: The row's weight over its group's median weight (dimensionless).
+    """
+
+    residual: FloatArray
+    jac: FloatArray
+    group: IntArray
+    groups: tuple[str, ...]
+    run: IntArray
+    weight: FloatArray
+    rel: FloatArray
+
+
+def stack(runs: Sequence[RunData], lay: Layout, x: ArrayLike) -> Stacked:
+    """Weighted residuals and Jacobian of every run at the pooled vector ``x``.
+
+    Each row is divided by its relative weight over the median weight of its group, so a
+    group's noise scale is in the group's own units (rad or m).
+    """
+    z = np.asarray(x, dtype=np.float64)
+    res, jacs, group, run, wts = [], [], [], [], []
+    names: list[str] = []
+    for r, data in enumerate(runs):
+        cols = lay.columns[r]
+        for block in run_model(data, lay.local(r, z)):
+            key = f"{data.sensor} {block.quantity}"
+            if key not in names:
+                names.append(key)
+            full = np.zeros((block.jac.shape[0], lay.size))
+            used = cols >= 0
+            full[:, cols[used]] = block.jac[:, used]  # distinct pooled columns
+            res.append(block.predicted - block.measured)
+            jacs.append(full)
+            wts.append(block.weight)
+            group.append(np.full(block.measured.size, names.index(key)))
+            run.append(np.full(block.measured.size, r))
+    g_all = np.concatenate(group)
+    w_all = np.concatenate(wts)
+    rel = np.empty_like(w_all)
+    for j in range(len(names)):
+        mine = g_all == j
+        rel[mine] = w_all[mine] / float(np.median(w_all[mine]))
+    return Stacked(
+        residual=np.concatenate(res) / rel,
+        jac=np.vstack(jacs) / rel[:, None],
+        group=g_all,
+        groups=tuple(names),
+        run=np.concatenate(run),
+        weight=w_all,
+        rel=rel,
+    )
+
+
+def start_vector(runs: Sequence[RunData], lay: Layout) -> FloatArray:
+    """Starting point: a linear fit of the headings, offsets from medians.
+
+    The heading model ``theta_0 + g E + (g delta) T + b_g t`` is linear in ``theta_0``,
+    ``g``, ``g delta`` and the gyro bias: one weighted linear least-squares fit over all
+    runs at ``mu = 1``; ``d_0``, ``x_0``, ``y_0`` are then
+    the median residuals of their quantity, ``beta`` 0.
+    """
+    x = np.zeros(lay.size)
+    for name in ("g", "mu"):
+        if name in lay.names:
+            x[lay.names.index(name)] = 1.0
+    linear = {"delta", "g"} | {n for n in lay.names if n.endswith((".theta0", ".gyro_bias"))}
+    cols = [j for j, n in enumerate(lay.names) if n in linear]
+    at0 = stack(runs, lay, x)
+    heading = np.isin(np.array(at0.groups)[at0.group], [g for g in at0.groups if _head(g)])
+    if not heading.any():
+        raise RunDataError("no heading measurements")
+    a = at0.jac[heading][:, cols]
+    coef, *_ = np.linalg.lstsq(a, -at0.residual[heading], rcond=None)
+    x[cols] += coef
+    ig = lay.index("g")
+    if ig is not None:  # the fit is linear in g and g delta (at delta = 0, g = 1)
+        x[0] = x[0] / x[ig]
+    now = stack(runs, lay, x)
+    for j, name in enumerate(lay.names):
+        if not name.endswith((".d0", ".x0", ".y0")):
+            continue
+        rows = (now.run == int(name[3 : name.index(".")])) & (now.jac[:, j] != 0)
+        if rows.any():
+            x[j] = -float(np.median(now.residual[rows] * now.rel[rows]))
+    return x
+
+
+def _head(group: str) -> bool:
+    return group.endswith((" heading", " gyro"))
