@@ -118,25 +118,29 @@ class LsqResult:
     covariance: FloatArray | None = None
 
 
-def _inverse(fisher: FloatArray) -> FloatArray:
-    """``fisher^-1`` with column equilibration; inf on the diagonal when singular."""
-    d = np.sqrt(np.maximum(np.diag(fisher), 0.0))
-    if np.any(d == 0):
-        out = np.full_like(fisher, np.nan)
-        np.fill_diagonal(out, math.inf)
-        return out
-    scaled = fisher / np.outer(d, d)
-    if np.linalg.cond(scaled) > 1e14:
-        out = np.full_like(fisher, np.nan)
-        np.fill_diagonal(out, math.inf)
-        return out
-    return np.asarray(np.linalg.inv(scaled) / np.outer(d, d), dtype=np.float64)
+def _inverse(jac: FloatArray) -> FloatArray:
+    """``(J^T J)^-1`` of a noise-weighted Jacobian, by the SVD of its column-scaled form.
+
+    The SVD of ``J`` (not the normal equations) keeps groups of very different noise
+    (noise-free synthetic data) exact. Singular (a relative singular value below 1e-13,
+    or a zero column): inf on the diagonal.
+    """
+    p = jac.shape[1]
+    singular = np.full((p, p), np.nan)
+    np.fill_diagonal(singular, math.inf)
+    d = np.linalg.norm(jac, axis=0)
+    if p == 0 or np.any(d == 0) or jac.shape[0] < p:
+        return singular
+    _, sv, vt = np.linalg.svd(jac / d, full_matrices=False)
+    if sv[-1] <= 1e-13 * sv[0]:
+        return singular
+    return np.asarray((vt.T / sv**2) @ vt / np.outer(d, d), dtype=np.float64)
 
 
 def _fisher(st: Stacked, sig: FloatArray, rows: np.ndarray | None = None) -> FloatArray:
+    """The noise-weighted Jacobian ``W^(1/2) J`` (its Gram matrix is the information)."""
     use = np.ones(st.residual.size, bool) if rows is None else rows
-    j = st.jac[use] / sig[st.group[use]][:, None]
-    return np.asarray(j.T @ j, dtype=np.float64)
+    return np.asarray(st.jac[use] / sig[st.group[use]][:, None], dtype=np.float64)
 
 
 def _group_sigmas(st: Stacked, rows: np.ndarray | None = None) -> FloatArray:
@@ -197,7 +201,7 @@ def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float)
 
 
 def _refusals(lay: Layout, fisher: FloatArray, slack: float = 1.0) -> tuple[bool, bool, bool]:
-    """``(g refused, mu refused, bias collinear)`` from the information matrix.
+    """``(g refused, mu refused, bias collinear)`` from the weighted Jacobian.
 
     ``slack`` widens the limit of ``g`` and ``mu`` (the start point's noise is inflated by
     the start's misfit, so there only clearly unobservable parameters are dropped).
@@ -211,7 +215,7 @@ def _refusals(lay: Layout, fisher: FloatArray, slack: float = 1.0) -> tuple[bool
     collinear = False
     if bias:
         keep = [j for j in range(lay.size) if j not in bias]
-        known = _inverse(fisher[np.ix_(keep, keep)])
+        known = _inverse(fisher[:, keep])
         collinear = not math.sqrt(cov[0, 0]) <= MAX_BIAS_INFLATION * math.sqrt(known[0, 0])
     return bad_g, bad_mu, collinear
 
