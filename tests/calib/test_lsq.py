@@ -9,16 +9,26 @@ headings and distances about the simulator's ground truth, pooled over the 40 ru
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
 
 from calib.crlb import WallRunDataError, delta_from_ratio, ratio_crlb
 from calib.estimate import estimate_gains
-from calib.lsq import LsqEstimate, estimate_lsq, robust_sigma, wall_run_data
+from calib.lsq import (
+    LsqEstimate,
+    LsqResult,
+    estimate_lsq,
+    estimate_lsq_runs,
+    robust_sigma,
+    run_data,
+    wall_run_data,
+)
+from calib.lsq_runs import WHEELBASE_REFUSED
 from calib.robot_config import robot_from_sim
 from calib.simulation import run_log_from_sim
+from calib.sources import sonar_series
 from replay.path import straight
 from replay.scenarios import wall_config
 from replay.sensors import WallSonarConfig
@@ -141,6 +151,7 @@ class SimRun:
     theta_error: np.ndarray  # measured minus true heading (rad)
     distance_error: np.ndarray  # measured minus true sonar-line distance (m)
     data: object
+    general: LsqResult  # the general estimator on the canonical sonar series
 
 
 def simulate_run(seed: int, ratio: float = RATIO, distance: float = 8.0, **kw) -> SimRun:
@@ -153,6 +164,8 @@ def simulate_run(seed: int, ratio: float = RATIO, distance: float = 8.0, **kw) -
     y = np.interp(data.meas_time, result.time, result.pose[:, 1])
     true_distance = sonar.wall_offset - data.side * y - sonar.mount_offset * np.cos(theta)
     mrac = estimate_gains(run, robot)
+    # the robot file's sonar mounting offset is the simulated one (robot_from_sim omits it)
+    mounted = replace(robot, sonar=replace(robot.sonar, mount_offset=sonar.mount_offset))
     return SimRun(
         lsq=estimate_lsq(data),
         mrac_ratio=mrac.ratio,
@@ -160,6 +173,7 @@ def simulate_run(seed: int, ratio: float = RATIO, distance: float = 8.0, **kw) -
         theta_error=data.theta - theta,
         distance_error=data.distance - true_distance,
         data=data,
+        general=estimate_lsq_runs([run_data(run, mounted, sonar_series(run, mounted))]),
     )
 
 
@@ -187,6 +201,23 @@ def test_forty_runs_reach_the_bound_and_cover(forty_runs):
     assert rms <= 1.3 * crlb
     covered = sum(r.lsq.ci95[0] <= RATIO <= r.lsq.ci95[1] for r in forty_runs)
     assert covered >= 36
+
+
+@pytest.mark.slow
+def test_forty_runs_through_the_general_path(forty_runs):
+    """The same yardstick through ``run_data(sonar_series(...))`` and ``estimate_lsq_runs``."""
+    sigma_t = inlier_sigma(np.concatenate([r.theta_error for r in forty_runs]))
+    sigma_d = inlier_sigma(np.concatenate([r.distance_error for r in forty_runs]))
+    delta = delta_from_ratio(RATIO)
+    bounds = [ratio_crlb(r.data, sigma_t, sigma_d, delta=delta) for r in forty_runs]
+    crlb = math.sqrt(np.mean([b.ratio_sigma**2 for b in bounds]))
+    errors = np.array([r.general.ratio - RATIO for r in forty_runs])
+    assert math.sqrt(float(np.mean(errors**2))) <= 1.3 * crlb
+    assert sum(r.general.ci95[0] <= RATIO <= r.general.ci95[1] for r in forty_runs) >= 36
+    for r in forty_runs:  # a straight wall run: the wheelbase is refused, g = 1
+        assert r.general.refused == (WHEELBASE_REFUSED,)
+        assert r.general.kinds == ("wall",)
+        assert r.general.sensors == ("sonar",)
 
 
 @pytest.mark.slow
