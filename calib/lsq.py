@@ -45,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize, stats
 
+from calib.bounds import ratio_crlb_for
 from calib.crlb import (
     Crlb,
     WallRunData,
@@ -56,7 +57,7 @@ from calib.crlb import (
 )
 from calib.extract import sonar_orientations
 from calib.lsq_model import RunData, RunDataError, robust_sigma, run_data
-from calib.lsq_runs import LsqResult, estimate_lsq_runs, ratio_crlb_for
+from calib.lsq_runs import LsqResult, estimate_lsq_runs
 from formats.robot import Robot
 from formats.run import RunLog
 from replay._types import ArrayLike, BoolArray, FloatArray

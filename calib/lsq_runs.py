@@ -36,15 +36,24 @@ parameters ten times beyond the limit are dropped before fitting):
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import optimize, stats
 
 from calib.crlb import ratio_from_delta
-from calib.lsq_model import RunData, RunDataError, robust_sigma
-from calib.pooling import Layout, Stacked, layout, stack, start_vector
+from calib.lsq_model import RunData, RunDataError
+from calib.pooling import (
+    Layout,
+    Stacked,
+    group_sigmas,
+    information_inverse,
+    layout,
+    stack,
+    start_vector,
+    weighted_jacobian,
+)
 from replay._types import FloatArray
 
 __all__ = [
@@ -55,7 +64,6 @@ __all__ = [
     "WHEELBASE_REFUSED",
     "LsqResult",
     "estimate_lsq_runs",
-    "ratio_crlb_for",
 ]
 
 WHEELBASE_REFUSED = "no turns: the wheelbase is not observable"
@@ -118,38 +126,6 @@ class LsqResult:
     covariance: FloatArray | None = None
 
 
-def _inverse(jac: FloatArray) -> FloatArray:
-    """``(J^T J)^-1`` of a noise-weighted Jacobian, by the SVD of its column-scaled form.
-
-    The SVD of ``J`` (not the normal equations) keeps groups of very different noise
-    (noise-free synthetic data) exact. Singular (a relative singular value below 1e-13,
-    or a zero column): inf on the diagonal.
-    """
-    p = jac.shape[1]
-    singular = np.full((p, p), np.nan)
-    np.fill_diagonal(singular, math.inf)
-    d = np.linalg.norm(jac, axis=0)
-    if p == 0 or np.any(d == 0) or jac.shape[0] < p:
-        return singular
-    _, sv, vt = np.linalg.svd(jac / d, full_matrices=False)
-    if sv[-1] <= 1e-13 * sv[0]:
-        return singular
-    return np.asarray((vt.T / sv**2) @ vt / np.outer(d, d), dtype=np.float64)
-
-
-def _fisher(st: Stacked, sig: FloatArray, rows: np.ndarray | None = None) -> FloatArray:
-    """The noise-weighted Jacobian ``W^(1/2) J`` (its Gram matrix is the information)."""
-    use = np.ones(st.residual.size, bool) if rows is None else rows
-    return np.asarray(st.jac[use] / sig[st.group[use]][:, None], dtype=np.float64)
-
-
-def _group_sigmas(st: Stacked, rows: np.ndarray | None = None) -> FloatArray:
-    use = np.ones(st.residual.size, bool) if rows is None else rows
-    return np.array(
-        [robust_sigma(st.residual[use & (st.group == g)]) for g in range(len(st.groups))]
-    )
-
-
 @dataclass(frozen=True)
 class _Fit:
     x: FloatArray
@@ -163,7 +139,7 @@ class _Fit:
 def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float) -> _Fit:
     x = start_vector(runs, lay)
     st = stack(runs, lay, x)
-    sig = _group_sigmas(st)
+    sig = group_sigmas(st)
     for _ in range(8):
         scale = sig
 
@@ -181,7 +157,7 @@ def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float)
         )  # fmt: skip
         x = np.asarray(sol.x, dtype=np.float64)
         st = stack(runs, lay, x)
-        new = _group_sigmas(st)
+        new = group_sigmas(st)
         done = bool(np.all(np.abs(new - sig) <= 0.01 * sig))
         sig = new
         if done:
@@ -196,7 +172,7 @@ def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float)
         r = st.residual[inlier & (st.group == g)]
         share = max(r.size - p * r.size / n, 1.0)
         final[g] = max(math.sqrt(float(r @ r) / share), _TINY)
-    cov = _inverse(_fisher(st, final, inlier))
+    cov = information_inverse(weighted_jacobian(st, final, inlier))
     return _Fit(x, st, inlier, final, cov, dof)
 
 
@@ -206,7 +182,7 @@ def _refusals(lay: Layout, fisher: FloatArray, slack: float = 1.0) -> tuple[bool
     ``slack`` widens the limit of ``g`` and ``mu`` (the start point's noise is inflated by
     the start's misfit, so there only clearly unobservable parameters are dropped).
     """
-    cov = _inverse(fisher)
+    cov = information_inverse(fisher)
     ig, im = lay.index("g"), lay.index("mu")
     limit = slack * MAX_RELATIVE_SD
     bad_g = ig is not None and not math.sqrt(cov[ig, ig]) <= limit
@@ -215,7 +191,7 @@ def _refusals(lay: Layout, fisher: FloatArray, slack: float = 1.0) -> tuple[bool
     collinear = False
     if bias:
         keep = [j for j in range(lay.size) if j not in bias]
-        known = _inverse(fisher[:, keep])
+        known = information_inverse(fisher[:, keep])
         collinear = not math.sqrt(cov[0, 0]) <= MAX_BIAS_INFLATION * math.sqrt(known[0, 0])
     return bad_g, bad_mu, collinear
 
@@ -260,10 +236,12 @@ def estimate_lsq_runs(
     while fit is None:
         lay = layout(runs, wheelbase=fit_g, scale=fit_mu, gyro_bias=fit_bias)
         st0 = stack(runs, lay, start_vector(runs, lay))
-        bad_g, bad_mu, _ = _refusals(lay, _fisher(st0, _group_sigmas(st0)), 10.0)
+        bad_g, bad_mu, _ = _refusals(lay, weighted_jacobian(st0, group_sigmas(st0)), 10.0)
         if not (bad_g or bad_mu):
             fit = _fit(runs, lay, f_scale, outlier_threshold)
-            bad_g, bad_mu, collinear = _refusals(lay, _fisher(fit.st, fit.sig, fit.inlier))
+            bad_g, bad_mu, collinear = _refusals(
+                lay, weighted_jacobian(fit.st, fit.sig, fit.inlier)
+            )
             if bad_g or bad_mu:
                 fit = None
         if bad_g:
@@ -291,7 +269,7 @@ def _result(
         ratio = ratio_from_delta(delta)
         ci = (ratio_from_delta(delta - t95 * sd), ratio_from_delta(delta + t95 * sd))
         sigma = slope * sd
-        crlb = slope * math.sqrt(_inverse(_fisher(fit.st, fit.sig))[0, 0])
+        crlb = slope * math.sqrt(information_inverse(weighted_jacobian(fit.st, fit.sig))[0, 0])
     else:
         determined = False
     ig, im = lay.index("g"), lay.index("mu")
@@ -340,43 +318,3 @@ def _result(
         params=lay.names,
         covariance=cov,
     )
-
-
-def ratio_crlb_for(
-    runs: Sequence[RunData],
-    noise: float | Mapping[str, float],
-    *,
-    wheelbase: bool = False,
-    scale: bool = False,
-    gyro_bias: bool = True,
-) -> float:
-    """Cramér-Rao standard deviation of ``q`` for ``runs`` at the given noise.
-
-    The information is evaluated at the start point of the runs' own measurements (for
-    noise-free plan runs, the truth), ``g = mu = 1``; measured values enter only there.
-
-    Args:
-        runs: The runs.
-        noise: One noise for every group, or per group: keyed ``"<sensor> <quantity>"``
-            (as :attr:`LsqResult.noise`) or by quantity alone (``heading``, ``gyro``,
-            ``lateral``, ``position``); rad or m at the group's median relative weight.
-        wheelbase: Whether ``g`` is estimated too.
-        scale: Whether ``mu`` is estimated too (needs positions).
-        gyro_bias: Whether gyro runs have a rate bias.
-
-    Raises:
-        RunDataError: A group without a noise.
-    """
-    lay = layout(runs, wheelbase=wheelbase, scale=scale, gyro_bias=gyro_bias)
-    x = start_vector(runs, lay)
-    st = stack(runs, lay, x)
-    sig = np.empty(len(st.groups))
-    for g, name in enumerate(st.groups):
-        if isinstance(noise, (int, float)):
-            sig[g] = float(noise)
-        elif name in noise or name.split()[-1] in noise:
-            sig[g] = float(noise.get(name, noise.get(name.split()[-1], math.nan)))
-        else:
-            raise RunDataError(f"no noise given for {name!r}")
-    var = float(_inverse(_fisher(st, sig))[0, 0])
-    return 2.0 / (1.0 - float(x[0])) ** 2 * math.sqrt(var)

@@ -10,15 +10,32 @@ each group has one unknown noise scale, shared by the runs.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from calib.lsq_model import N_GLOBAL, RunData, RunDataError, nuisance_names, run_model
+from calib.lsq_model import (
+    N_GLOBAL,
+    RunData,
+    RunDataError,
+    nuisance_names,
+    robust_sigma,
+    run_model,
+)
 from replay._types import ArrayLike, FloatArray, IntArray
 
-__all__ = ["Layout", "Stacked", "layout", "stack", "start_vector"]
+__all__ = [
+    "Layout",
+    "Stacked",
+    "group_sigmas",
+    "information_inverse",
+    "layout",
+    "stack",
+    "start_vector",
+    "weighted_jacobian",
+]
 
 
 @dataclass(frozen=True)
@@ -171,3 +188,36 @@ def start_vector(runs: Sequence[RunData], lay: Layout) -> FloatArray:
 
 def _head(group: str) -> bool:
     return group.endswith((" heading", " gyro"))
+
+
+def information_inverse(jac: FloatArray) -> FloatArray:
+    """``(J^T J)^-1`` of a noise-weighted Jacobian, by the SVD of its column-scaled form.
+
+    The SVD of ``J`` (not the normal equations) keeps groups of very different noise
+    (noise-free synthetic data) exact. Singular (a relative singular value below 1e-13,
+    or a zero column): inf on the diagonal.
+    """
+    p = jac.shape[1]
+    singular = np.full((p, p), np.nan)
+    np.fill_diagonal(singular, math.inf)
+    d = np.linalg.norm(jac, axis=0)
+    if p == 0 or np.any(d == 0) or jac.shape[0] < p:
+        return singular
+    _, sv, vt = np.linalg.svd(jac / d, full_matrices=False)
+    if sv[-1] <= 1e-13 * sv[0]:
+        return singular
+    return np.asarray((vt.T / sv**2) @ vt / np.outer(d, d), dtype=np.float64)
+
+
+def weighted_jacobian(st: Stacked, sig: FloatArray, rows: np.ndarray | None = None) -> FloatArray:
+    """The noise-weighted Jacobian ``W^(1/2) J`` (its Gram matrix is the information)."""
+    use = np.ones(st.residual.size, bool) if rows is None else rows
+    return np.asarray(st.jac[use] / sig[st.group[use]][:, None], dtype=np.float64)
+
+
+def group_sigmas(st: Stacked, rows: np.ndarray | None = None) -> FloatArray:
+    """Robust noise scale of each group (``1.4826 MAD`` of its residuals; rad or m)."""
+    use = np.ones(st.residual.size, bool) if rows is None else rows
+    return np.array(
+        [robust_sigma(st.residual[use & (st.group == g)]) for g in range(len(st.groups))]
+    )
