@@ -59,6 +59,7 @@ __all__ = [
     "mrac_ratio_sigma",
     "plan_length",
     "plan_turns",
+    "turns_bounds",
 ]
 
 _START = 8.0  # m: first plan run length
@@ -315,6 +316,25 @@ def _turn_path(
     for i in range(n):
         path += [straight(leg, speed), turn(angle if i % 2 == 0 else -angle, turn_speed)]
     return tuple(path)
+
+
+def turns_bounds(
+    robot: Robot,
+    noise: PlanNoise,
+    turns: int,
+    *,
+    kind: str = "heading",
+    leg: float = 1.0,
+    angle: float = 0.5 * math.pi,
+    speed: float = 0.4,
+    turn_speed: float = 0.15,
+    ratio: float = 1.0,
+) -> Bounds:
+    """Cramér-Rao bounds (ratio, wheelbase in m) of a plan run with ``turns`` turns."""
+    path = _turn_path(turns, leg, angle, speed, turn_speed)
+    sim = _simulate(robot, path, ratio, False)
+    scale = kind == "pose" and noise.position > 0
+    return _bounds(_plan_data(robot, sim, kind, noise), noise, wheelbase=True, scale=scale)
 
 
 def plan_turns(
