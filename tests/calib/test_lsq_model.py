@@ -190,9 +190,9 @@ def test_run_data_drops_measurements_outside_the_encoder_samples():
     rim = math.pi * robot.wheel_diameter / robot.encoder_counts_per_rev
     assert data.travel[-1, 0] == pytest.approx(1000 * rim)
     assert not data.heading.flags.writeable
+    late = AbsoluteSeries(
+        kind="heading", sensor="imu", source="/imu", time_ns=times + 10**9,
+        heading=np.zeros(6), heading_sigma=np.full(6, 1e-3),
+    )  # fmt: skip
     with pytest.raises(RunDataError, match="need >= 3"):
-        late = AbsoluteSeries(
-            kind="heading", sensor="imu", source="/imu", time_ns=times + 10**9,
-            heading=np.zeros(6), heading_sigma=np.full(6, 1e-3),
-        )  # fmt: skip
         run_data(run, robot, late)

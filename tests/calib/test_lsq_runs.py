@@ -73,10 +73,9 @@ def series(
     rng = np.random.default_rng(seed)
     idx = np.arange(0, sim.time.size, 10)
     yaw = sim.pose[idx, 2]
-    if kind == "gyro":
-        yaw = yaw - yaw[0] + bias * (sim.time[idx] - sim.time[idx[0]])
-    else:
-        yaw = yaw + 0.3  # the fixed frame's yaw
+    since = sim.time[idx] - sim.time[idx[0]]
+    # a gyro integrates from 0 and drifts with its bias; a fixed frame has its own yaw 0.3
+    yaw = yaw - yaw[0] + bias * since if kind == "gyro" else yaw + 0.3
     heading = yaw + sigma * rng.standard_normal(idx.size)
     bad = rng.random(idx.size) < outliers
     heading += bad * rng.uniform(0.05, 0.3, idx.size) * rng.choice([-1.0, 1.0], idx.size)

@@ -17,8 +17,8 @@ import pytest
 from calib.estimate import estimate_gains
 from calib.lsq import estimate_lsq_runs, run_data
 from calib.planning import (
-    PlanNoise,
     PlanningError,
+    PlanNoise,
     lsq_ratio_sigma,
     mrac_ratio_sigma,
     plan_length,
