@@ -5,7 +5,10 @@ seeded 8 m wall runs (3 mm range noise, 5 % outlier readings, fixed gains, true 
 and prints the RMS error of the lsq ratio, the Cramér-Rao bound with the true inlier noise
 (all information and headings alone; the true noise is the spread of the measurements about
 the simulator's ground truth, pooled over the runs), their ratio, the coverage of the 95 %
-interval, the MRAC estimate's RMS error and the median timings.
+interval, the MRAC estimate's RMS error and the median timings. The same through the general
+path (``run_data(sonar_series(...))`` and ``estimate_lsq_runs``): RMS, bound, their ratio, the
+coverage and the reported ``sigma_over_crlb``; beside it the MRAC estimate's
+``sigma / CRLB`` (its sigma the 95 % half-width / 1.96).
 """
 
 from __future__ import annotations
@@ -14,14 +17,16 @@ import argparse
 import math
 import statistics
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from calib.crlb import delta_from_ratio, ratio_crlb
 from calib.estimate import estimate_gains
-from calib.lsq import estimate_lsq, robust_sigma, wall_run_data
+from calib.lsq import estimate_lsq, estimate_lsq_runs, robust_sigma, run_data, wall_run_data
 from calib.robot_config import robot_from_sim
 from calib.simulation import run_log_from_sim
+from calib.sources import sonar_series
 from replay.path import straight
 from replay.scenarios import wall_config
 from replay.sensors import WallSonarConfig
@@ -47,7 +52,8 @@ def main() -> None:
     steering = SteeringConfig(every=args.steer) if args.steer else None
     config = wall_config(RATIO, adapt=False, sonar=sonar, steering=steering)
     rows = []
-    t_sim, t_lsq, t_mrac = [], [], []
+    t_sim, t_lsq, t_mrac, t_general = [], [], [], []
+    general = []
     for seed in range(args.first_seed, args.first_seed + args.n):
         start = time.perf_counter()
         result = simulate(config, (straight(args.distance, 0.4),), seed)
@@ -57,6 +63,10 @@ def main() -> None:
         data = wall_run_data(run, robot, mount_offset=sonar.mount_offset)
         est = estimate_lsq(data)
         t_lsq.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        mounted = replace(robot, sonar=replace(robot.sonar, mount_offset=sonar.mount_offset))
+        general.append(estimate_lsq_runs([run_data(run, mounted, sonar_series(run, mounted))]))
+        t_general.append(time.perf_counter() - start)
         start = time.perf_counter()
         mrac = estimate_gains(run, robot)
         t_mrac.append(time.perf_counter() - start)
@@ -86,9 +96,25 @@ def main() -> None:
     print(f"lsq 95 % coverage    {covered}/{args.n}")
     print(f"MRAC RMS error       {mrac_rms:.3e}   MRAC / lsq = {mrac_rms / rms:.1f}")
     print(f"MRAC 95 % coverage   {mrac_covered}/{args.n}")
+    g_err = np.array([g.ratio - RATIO for g in general])
+    g_rms = math.sqrt(float(np.mean(g_err**2)))
+    g_cov = sum(g.ci95[0] <= RATIO <= g.ci95[1] for g in general)
+    g_soc = statistics.median(g.sigma_over_crlb for g in general)
+    mrac_half = [(r[2].ci95[1] - r[2].ci95[0]) / 2 for r in rows]
+    mrac_sigma = math.sqrt(np.mean([(h / 1.96) ** 2 for h in mrac_half]))
+    print("general path (estimate_lsq_runs on the sonar series):")
+    print(f"  ratio (mean)       {np.mean([g.ratio for g in general]):.6f}   (true {RATIO})")
+    print(f"  RMS error          {g_rms:.3e}   RMS / CRLB = {g_rms / crlb:.3f}")
+    print(f"  95 % coverage      {g_cov}/{args.n}   median sigma_over_crlb {g_soc:.3f}")
+    print(f"  refused            {sorted({m for g in general for m in g.refused})}")
+    print(
+        f"MRAC sigma           {mrac_sigma:.3e}   MRAC sigma / CRLB = {mrac_sigma / crlb:.1f}"
+        f"   (/ headings-only CRLB {mrac_sigma / crlb_h:.1f})"
+    )
     print(
         f"median times: simulate {statistics.median(t_sim) * 1e3:.0f} ms, lsq "
-        f"{statistics.median(t_lsq) * 1e3:.1f} ms (with data extraction), MRAC estimate "
+        f"{statistics.median(t_lsq) * 1e3:.1f} ms (with data extraction), general "
+        f"{statistics.median(t_general) * 1e3:.1f} ms, MRAC estimate "
         f"{statistics.median(t_mrac) * 1e3:.1f} ms"
     )
 

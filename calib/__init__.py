@@ -1,5 +1,6 @@
 """Calibration jobs, plots and the ``calib`` command line (uses :mod:`replay`, :mod:`formats`)."""
 
+from calib.bounds import Bounds, bounds_for, ratio_crlb_for
 from calib.comparing import VariantMetrics, compare_variants, inner_loop_comparison, metrics
 from calib.crlb import Crlb, WallRunData, WallRunDataError, ratio_crlb
 from calib.errors import EXPECTED_ERRORS, CalibError, ExitCode, NotConvergedError
@@ -22,6 +23,25 @@ from calib.identify import (
 )
 from calib.job import EstimateJob, EstimateOutcome, run_estimate
 from calib.lsq import LsqEstimate, estimate_lsq, wall_run_data
+from calib.lsq_model import RunData, RunDataError, run_data
+from calib.lsq_runs import (
+    BIAS_REFUSED,
+    SCALE_REFUSED,
+    WHEELBASE_REFUSED,
+    LsqResult,
+    estimate_lsq_runs,
+)
+from calib.planning import (
+    LengthPlan,
+    PlanningError,
+    PlanNoise,
+    TurnPlan,
+    lsq_ratio_sigma,
+    mrac_ratio_sigma,
+    plan_length,
+    plan_turns,
+    turns_bounds,
+)
 from calib.replaying import VariantReplay, replay_variants
 from calib.report import Report, build_report
 from calib.robot_config import find_robot_file, resolve_robot, robot_from_sim, sim_config
@@ -37,7 +57,11 @@ from calib.variants import Variant, grid, parse_variant, robot_for
 __version__ = "0.1.0"
 
 __all__ = [
+    "BIAS_REFUSED",
     "EXPECTED_ERRORS",
+    "SCALE_REFUSED",
+    "WHEELBASE_REFUSED",
+    "Bounds",
     "CalibError",
     "Crlb",
     "DriveFit",
@@ -50,12 +74,19 @@ __all__ = [
     "ExportOutcome",
     "Extraction",
     "InnerLoopRun",
+    "LengthPlan",
     "LsqEstimate",
+    "LsqResult",
     "NotConvergedError",
     "OrientationNoise",
+    "PlanNoise",
+    "PlanningError",
     "Report",
+    "RunData",
+    "RunDataError",
     "RunSummary",
     "SimulationReport",
+    "TurnPlan",
     "Variant",
     "VariantMetrics",
     "VariantReplay",
@@ -64,29 +95,38 @@ __all__ = [
     "WheelFit",
     "__version__",
     "adaptation_inputs",
+    "bounds_for",
     "build_report",
     "compare_variants",
     "drive_inputs",
     "estimate_gains",
     "estimate_lsq",
+    "estimate_lsq_runs",
     "find_robot_file",
     "grid",
     "identify_drives",
     "inner_loop_comparison",
     "inner_loop_runs",
+    "lsq_ratio_sigma",
     "metrics",
+    "mrac_ratio_sigma",
     "orientation_noise",
     "parse_variant",
+    "plan_length",
+    "plan_turns",
     "ratio_crlb",
+    "ratio_crlb_for",
     "replay_variants",
     "resolve_robot",
     "robot_for",
     "robot_from_sim",
+    "run_data",
     "run_estimate",
     "run_export",
     "run_log_from_sim",
     "sim_config",
     "simulate_scenario",
+    "turns_bounds",
     "wall_run_data",
     "write_simulated_log",
 ]
