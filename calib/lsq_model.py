@@ -35,6 +35,12 @@ is the sonar model of :mod:`calib.crlb`. Measurements by series kind (nuisance i
 
 Every prediction is interpolated linearly between the encoder samples at the measurement
 times. The Jacobian is analytic (the chord factor's derivative included).
+
+Noise: each measurement's error is taken as independent Gaussian, its per-sample sigma a
+relative weight. An integrated gyro's angle random walk is correlated from sample to sample;
+a gyro series whose residuals are dominated by it gets too narrow an interval (not modelled
+here). Without positions ``mu`` is fixed at 1, so a reported wheelbase ``b_nom / g`` assumes
+the nominal mean diameter (the heading fixes only ``r / b``).
 """
 
 from __future__ import annotations
