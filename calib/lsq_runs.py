@@ -60,6 +60,7 @@ __all__ = [
     "BIAS_REFUSED",
     "MAX_BIAS_INFLATION",
     "MAX_RELATIVE_SD",
+    "SCALE_POOR",
     "SCALE_REFUSED",
     "WHEELBASE_REFUSED",
     "LsqResult",

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from calib.bounds import bounds_for, ratio_crlb_for
 from calib.crlb import (
     WallRunData,
     WallRunDataError,
@@ -15,6 +16,7 @@ from calib.crlb import (
     ratio_crlb,
     ratio_from_delta,
 )
+from calib.lsq_model import RunData
 
 B = 0.52  # m
 
@@ -176,3 +178,44 @@ def test_bad_data_is_refused(change, text):
     }
     with pytest.raises(WallRunDataError, match=text):
         WallRunData(**{**base, **change})
+
+
+# --- the general model's bounds (calib.bounds) -----------------------------------------
+
+
+def test_general_bound_of_a_wall_run_is_the_sonar_bound():
+    """Two implementations of the same information: calib.crlb on WallRunData and
+    calib.bounds on the equivalent RunData (g = mu = 1, mount offset and yaw estimated)."""
+    delta = delta_from_ratio(1.004)
+    data, _ = arc_run([(6.0, 0.4, 0.4), (1.5, 0.42, 0.38), (6.0, 0.4, 0.4)], delta, 0.01, 1.2,
+                      mount=0.3)  # fmt: skip
+    k = data.meas_time.size
+    general = RunData(
+        time=data.time, travel=data.travel, wheelbase=B, kind="wall", sensor="sonar",
+        meas_time=data.meas_time, heading=data.theta, heading_sigma=np.full(k, 1.0),
+        lateral=data.distance, lateral_sigma=np.full(k, 1.0), side=1, mount_offset=0.3,
+    )  # fmt: skip
+    legacy = ratio_crlb(data, 3e-3, 1e-3, delta=delta, theta0=0.01)
+    bound = ratio_crlb_for([general], {"heading": 3e-3, "lateral": 1e-3})
+    assert bound == pytest.approx(legacy.ratio_sigma, rel=1e-6)
+
+
+def test_gyro_bound_is_the_three_column_linear_fit():
+    """A gyro heading theta_0 + delta T(t) + b_g t (g fixed): the bound of delta is that of
+    the middle coefficient of the linear fit on [1, T, t], times sigma."""
+    data, pick = arc_run([(5.0, 0.4, 0.4), (2.0, 0.0, 0.0), (5.0, 0.2, 0.2)], 0.0, 0.0, 1.2)
+    t = data.time[pick]
+    total = data.travel_sum[pick]  # (s_R + s_L) / b
+    design = np.column_stack([np.ones_like(t), total, t - t[0]])
+    var = float(np.linalg.inv(design.T @ design)[1, 1]) * 2e-3**2
+    k = pick.size
+    gyro = RunData(
+        time=data.time, travel=data.travel, wheelbase=B, kind="gyro", sensor="imu",
+        meas_time=t, heading=np.zeros(k), heading_sigma=np.full(k, 5.0),
+    )  # fmt: skip
+    bounds = bounds_for([gyro], 2e-3)
+    assert bounds.ratio == pytest.approx(2.0 * math.sqrt(var), rel=1e-9)
+    assert bounds.wheelbase is None
+    assert bounds.gyro_bias == pytest.approx(
+        math.sqrt(float(np.linalg.inv(design.T @ design)[2, 2])) * 2e-3, rel=1e-9
+    )

@@ -18,6 +18,7 @@ import pytest
 from calib.lsq_model import run_data
 from calib.lsq_runs import (
     BIAS_REFUSED,
+    SCALE_POOR,
     SCALE_REFUSED,
     WHEELBASE_REFUSED,
     LsqResult,
@@ -182,6 +183,16 @@ def test_scale_without_position_is_refused(turns):
     assert SCALE_REFUSED in est.refused
     assert est.scale is None
     assert est.ratio_determined
+
+
+def test_poor_positions_do_not_give_the_scale(turns):
+    """1 m position noise over a few metres: mu's relative sd is far beyond 1 %."""
+    est = estimate(turns, series(turns, "pose", 6, position_sigma=1.0))
+    assert est.refused == ("the positions do not determine the absolute scale",)
+    assert SCALE_POOR in est.refused
+    assert est.scale is None
+    assert "mu" not in est.params
+    assert est.wheelbase == pytest.approx(TRUE_B, rel=5e-3)  # from the headings, mu = 1
 
 
 # --- statistics over seeds ------------------------------------------------------------
