@@ -26,6 +26,7 @@ from calib.lsq import LsqEstimate, estimate_lsq, wall_run_data
 from calib.lsq_model import RunData, RunDataError, run_data
 from calib.lsq_runs import (
     BIAS_REFUSED,
+    RATIO_REFUSED,
     SCALE_POOR,
     SCALE_REFUSED,
     WHEELBASE_REFUSED,
@@ -60,6 +61,7 @@ __version__ = "0.1.0"
 __all__ = [
     "BIAS_REFUSED",
     "EXPECTED_ERRORS",
+    "RATIO_REFUSED",
     "SCALE_POOR",
     "SCALE_REFUSED",
     "WHEELBASE_REFUSED",

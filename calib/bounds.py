@@ -85,12 +85,11 @@ def bounds_for(
     ig, im = lay.index("g"), lay.index("mu")
     wb = None
     if ig is not None:
-        b = runs[0].wheelbase / float(x[ig])
-        grad = np.zeros(lay.size)
-        grad[ig] = -b / float(x[ig])
-        if im is not None:
-            grad[im] = b
-        wb = math.sqrt(float(grad @ cov @ grad)) if np.all(np.isfinite(cov)) else math.inf
+        g = float(x[ig])
+        b = runs[0].wheelbase / g
+        idx = [ig] if im is None else [ig, im]
+        grad = np.array([-b / g] if im is None else [-b / g, b])
+        wb = math.sqrt(float(grad @ cov[np.ix_(idx, idx)] @ grad))
     bias = next((j for j, n in enumerate(lay.names) if n.endswith(".gyro_bias")), None)
     return Bounds(
         ratio=ratio,

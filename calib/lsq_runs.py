@@ -31,6 +31,8 @@ parameters ten times beyond the limit are dropped before fitting):
   :data:`MAX_BIAS_INFLATION` (10) times over a known bias, the two are collinear: "no stops
   or speed changes: the gyro bias cannot be told from the ratio"; the ratio is then not
   determined (``ratio_determined`` False, ratio NaN) and the rest is still reported.
+- ``delta`` itself: singular information (no wheel travel ``s_R + s_L``, e.g. turns in
+  place only): "no forward travel: the ratio is not observable", ratio NaN.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ __all__ = [
     "BIAS_REFUSED",
     "MAX_BIAS_INFLATION",
     "MAX_RELATIVE_SD",
+    "RATIO_REFUSED",
     "SCALE_POOR",
     "SCALE_REFUSED",
     "WHEELBASE_REFUSED",
@@ -70,6 +73,7 @@ __all__ = [
 WHEELBASE_REFUSED = "no turns: the wheelbase is not observable"
 BIAS_REFUSED = "no stops or speed changes: the gyro bias cannot be told from the ratio"
 SCALE_REFUSED = "no position: the absolute scale is not observable"
+RATIO_REFUSED = "no forward travel: the ratio is not observable"
 SCALE_POOR = "the positions do not determine the absolute scale"
 MAX_RELATIVE_SD = 0.01
 MAX_BIAS_INFLATION = 10.0
@@ -272,6 +276,8 @@ def _result(
         sigma = slope * sd
         crlb = slope * math.sqrt(information_inverse(weighted_jacobian(fit.st, fit.sig))[0, 0])
     else:
+        if determined:  # not a collinear bias: the runs carry no information on delta
+            refused = [*refused, RATIO_REFUSED]
         determined = False
     ig, im = lay.index("g"), lay.index("mu")
     g = float(x[ig]) if ig is not None else 1.0
@@ -280,11 +286,9 @@ def _result(
     wb, wb_ci = None, None
     if ig is not None:
         wb = b_nom * mu / g
-        grad = np.zeros(lay.size)
-        grad[ig] = -wb / g
-        if im is not None:
-            grad[im] = wb / mu
-        half = t95 * math.sqrt(float(grad @ cov @ grad))
+        idx = [ig] if im is None else [ig, im]
+        grad = np.array([-wb / g] if im is None else [-wb / g, wb / mu])
+        half = t95 * math.sqrt(float(grad @ cov[np.ix_(idx, idx)] @ grad))
         wb_ci = (wb - half, wb + half)
     nuisance = []
     for r in range(len(runs)):

@@ -194,19 +194,23 @@ def information_inverse(jac: FloatArray) -> FloatArray:
     """``(J^T J)^-1`` of a noise-weighted Jacobian, by the SVD of its column-scaled form.
 
     The SVD of ``J`` (not the normal equations) keeps groups of very different noise
-    (noise-free synthetic data) exact. Singular (a relative singular value below 1e-13,
-    or a zero column): inf on the diagonal.
+    (noise-free synthetic data) exact. Directions with a relative singular value below
+    1e-13 are not determined: a parameter that loads on one gets an infinite variance (and
+    NaN covariances), the others keep their finite (marginal) variances.
     """
     p = jac.shape[1]
-    singular = np.full((p, p), np.nan)
-    np.fill_diagonal(singular, math.inf)
     d = np.linalg.norm(jac, axis=0)
-    if p == 0 or np.any(d == 0) or jac.shape[0] < p:
-        return singular
-    _, sv, vt = np.linalg.svd(jac / d, full_matrices=False)
-    if sv[-1] <= 1e-13 * sv[0]:
-        return singular
-    return np.asarray((vt.T / sv**2) @ vt / np.outer(d, d), dtype=np.float64)
+    d = np.where(d > 0, d, 1.0)
+    _, sv, vt = np.linalg.svd(jac / d, full_matrices=True)
+    s_full = np.zeros(p)
+    s_full[: sv.size] = sv
+    good = s_full > 1e-13 * max(float(s_full.max(initial=0.0)), 1e-300)
+    cov = (vt[good].T / s_full[good] ** 2) @ vt[good]
+    bad = (vt[~good] ** 2).sum(axis=0) > 1e-10
+    cov[bad, :] = np.nan
+    cov[:, bad] = np.nan
+    cov[bad, bad] = math.inf
+    return np.asarray(cov / np.outer(d, d), dtype=np.float64)
 
 
 def weighted_jacobian(st: Stacked, sig: FloatArray, rows: np.ndarray | None = None) -> FloatArray:

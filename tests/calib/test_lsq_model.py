@@ -172,6 +172,16 @@ def test_pose_series_recovers_scale_frame_and_body_yaw_exactly():
     )
 
 
+def test_turns_in_place_alone_do_not_tell_the_ratio():
+    """``s_R + s_L = 0`` throughout: the drift term ``delta T`` is identically 0."""
+    table = closed_form([(3.0, -0.15, 0.15), (3.0, 0.2, -0.2)], 0.003, 0.98)
+    est = estimate_lsq_runs([data_of(table, "heading")])
+    assert est.refused == ("no forward travel: the ratio is not observable",)
+    assert not est.ratio_determined
+    assert math.isnan(est.ratio)
+    assert est.wheelbase == pytest.approx(B / 0.98, rel=1e-9)
+
+
 # --- inputs ---------------------------------------------------------------------------
 
 
