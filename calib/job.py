@@ -10,9 +10,19 @@ from pathlib import Path
 from typing import Any
 
 from calib.errors import CalibError
-from calib.estimate import Estimate, estimate_gains
+from calib.estimate import Estimate
 from calib.loading import load_run
+from calib.methods import (
+    METHODS,
+    MethodResult,
+    MethodUnsupportedError,
+    recommend,
+    run_methods,
+    supported_methods,
+)
 from calib.robot_config import resolve_robot
+from calib.sources import NoHeadingSourceError, absolute_measurements
+from formats.absolute import AbsoluteSeries
 from formats.gains import GainFile, write_gains
 from formats.robot import Robot
 from formats.run import RunLog
@@ -25,15 +35,19 @@ class EstimateJob:
     """What ``calib estimate`` was asked to do.
 
     Attributes:
-        log: Log file.
-        robot_file: Robot file, or None to look beside the log.
-        law: Adaptation law override.
-        gamma: Integral adaptation gain override (1/rad^2).
+        log: Log file (the first, with several).
+        robot_file: Robot file for every log, or None to look beside each log.
+        law: Adaptation law override (``mrac``).
+        gamma: Integral adaptation gain override (1/rad^2, ``mrac``).
         output: Gain file to write, or None.
         force: Write the gain file even when not converged.
         progress: Called with (messages read, total) while reading a ROS or MCAP log.
         checks: Run the plausibility checks (:mod:`calib.checks`) before estimating.
         strict: Refuse a truncated or damaged log instead of estimating from its intact part.
+        method: ``mrac``, ``lsq`` or ``all`` (every method the log supports; the
+            recommended one is written).
+        more_logs: Further logs of the same robot, pooled into one estimate (``lsq``).
+        heading: Heading reference topic overriding the robot file's ``heading.topic``.
     """
 
     log: Path
@@ -45,6 +59,18 @@ class EstimateJob:
     progress: Callable[[int, int], None] | None = None
     checks: bool = True
     strict: bool = False
+    method: str = "mrac"
+    more_logs: tuple[Path, ...] = ()
+    heading: str | None = None
+
+    @property
+    def logs(self) -> tuple[Path, ...]:
+        """Every log of the job."""
+        return (self.log, *self.more_logs)
+
+
+def _num(value: float) -> float | None:
+    return value if math.isfinite(value) else None
 
 
 @dataclass(frozen=True)
@@ -52,18 +78,25 @@ class EstimateOutcome:
     """The result of an estimate job.
 
     Attributes:
-        estimate: The estimate.
-        robot: Robot description used.
+        results: One result per method estimated (one unless ``--method all``).
+        chosen: The result written to the gain file and summarised by default: the only
+            one, or the recommended one of ``all`` (None when none is recommended).
+        why: Why ``chosen`` was recommended (``all``; empty otherwise).
+        robot: Robot description used (of the first log).
         robot_path: Where it came from (None: defaults).
-        source_file: Log file name.
-        sha256: SHA-256 of the log file.
+        source_file: Log file name (the first).
+        sha256: SHA-256 of the log file (the first).
         written: Gain file written, or None.
         messages: ``(topic, count)`` each topic of a ROS or MCAP log contributed.
         read_warnings: What the importer said about the log (a truncated or damaged log,
             ignored columns, unchecked chunks), each naming the file.
+        sources: ``(file name, sha256)`` of every log.
+        compared: Whether several methods were asked for (``all``).
     """
 
-    estimate: Estimate
+    results: tuple[MethodResult, ...]
+    chosen: MethodResult | None
+    why: str
     robot: Robot
     robot_path: Path | None
     source_file: str
@@ -71,39 +104,74 @@ class EstimateOutcome:
     written: Path | None
     messages: tuple[tuple[str, int], ...] = ()
     read_warnings: tuple[str, ...] = ()
+    sources: tuple[tuple[str, str], ...] = ()
+    compared: bool = False
 
-    def summary(self) -> dict[str, Any]:
-        """JSON-ready summary (numbers NaN become null)."""
-        e = self.estimate
+    @property
+    def estimate(self) -> Estimate | None:
+        """The MRAC estimate, when ``mrac`` was among the methods."""
+        return next((r.mrac for r in self.results if r.mrac is not None), None)
 
-        def num(value: float) -> float | None:
-            return value if math.isfinite(value) else None
+    @property
+    def converged(self) -> bool:
+        """Whether the chosen estimate converged."""
+        return self.chosen is not None and self.chosen.converged
 
+    def method_summary(self, r: MethodResult) -> dict[str, Any]:
+        """JSON-ready summary of one method's result (numbers NaN become null)."""
+        e = r.mrac
         return {
-            "c_left": e.c_left,
-            "c_right": num(e.c_right),
-            "ratio": num(e.ratio),
-            "method": e.method,
-            "converged": e.converged,
-            "reason": e.reason,
-            "failed_test": e.failed_test,
-            "warnings": [*self.read_warnings, *e.warnings],
-            "ci95": [num(e.ci95[0]), num(e.ci95[1])],
-            "n_measurements": e.n_measurements,
-            "n_discarded": e.n_discarded,
-            "n_steps": e.n_steps,
-            "distance_m": e.distance_m,
-            "duration_s": e.duration_s,
-            "noise_rad": num(e.noise_rad),
-            "adaptation": {
-                "law": e.mrac.law.value,
-                "gamma": e.mrac.gamma,
-                "gamma_p": e.mrac.effective_gamma_p,
-                "u1": e.mrac.u1.value,
-            },
+            "c_left": r.c_left,
+            "c_right": _num(r.c_right),
+            "ratio": _num(r.ratio),
+            "method": r.method,
+            "converged": r.converged,
+            "reason": r.reason,
+            "failed_test": r.failed_test,
+            "warnings": [*self.read_warnings, *r.warnings],
+            "ci95": [_num(r.ci95[0]), _num(r.ci95[1])],
+            "sigma": _num(r.sigma),
+            "crlb": _num(r.crlb),
+            "sigma_over_crlb": _num(r.sigma_over_crlb),
+            "wheelbase": r.wheelbase,
+            "wheelbase_ci95": list(r.wheelbase_ci95) if r.wheelbase_ci95 else None,
+            "n_measurements": r.n_measurements,
+            "n_outliers": r.n_outliers,
+            "n_discarded": e.n_discarded if e is not None else None,
+            "n_steps": e.n_steps if e is not None else None,
+            "distance_m": r.distance_m,
+            "duration_s": r.duration_s,
+            "noise_rad": _num(dict(r.noise).get("heading_rad", math.nan)),
+            "noise": {k: _num(v) for k, v in r.noise},
+            "sensors": list(r.sensors),
+            "refused": list(r.refused),
+            "adaptation": (
+                {
+                    "law": e.mrac.law.value,
+                    "gamma": e.mrac.gamma,
+                    "gamma_p": e.mrac.effective_gamma_p,
+                    "u1": e.mrac.u1.value,
+                }
+                if e is not None
+                else None
+            ),
             "source": {"file": self.source_file, "sha256": self.sha256},
+            "sources": [{"file": f, "sha256": h} for f, h in self.sources],
             "messages": dict(self.messages),
             "robot_file": str(self.robot_path) if self.robot_path else None,
+            "heading_topic": self.robot.heading.topic,
+            "output": str(self.written) if self.written else None,
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary: the chosen method's, or with ``all`` the comparison."""
+        if not self.compared and self.chosen is not None:
+            return self.method_summary(self.chosen)
+        return {
+            "recommended": self.chosen.method if self.chosen is not None else None,
+            "why": self.why,
+            "methods": [self.method_summary(r) for r in self.results],
+            "heading_topic": self.robot.heading.topic,
             "output": str(self.written) if self.written else None,
         }
 
@@ -120,7 +188,7 @@ def gains_in_force(run: RunLog, robot: Robot) -> tuple[float, float]:
 
 
 def gain_file(
-    outcome_estimate: Estimate,
+    result: MethodResult,
     robot: Robot,
     source: str,
     sha256: str,
@@ -130,23 +198,22 @@ def gain_file(
     """The gain file for an estimate.
 
     Args:
-        outcome_estimate: The estimate (absolute: it includes the gains in force).
+        result: The estimate (absolute: it includes the gains in force).
         robot: Robot description used.
-        source: Log file name.
-        sha256: SHA-256 of the log file.
+        source: Log file name (several, comma-separated, for a pooled estimate).
+        sha256: SHA-256 of the log file (empty for a pooled estimate).
         recorded_gains: ``(c_left, c_right)`` in force when the log was recorded (see
             :func:`gains_in_force`); None leaves the key out of the gain file.
     """
     from calib import __version__  # noqa: PLC0415 - avoid an import cycle
 
-    e = outcome_estimate
     return GainFile(
-        c_left=e.c_left,
-        c_right=e.c_right,
-        method=e.method,
-        converged=e.converged,
-        reason=e.reason,
-        ci95=e.ci95,
+        c_left=result.c_left,
+        c_right=result.c_right,
+        method=result.method,
+        converged=result.converged,
+        reason=result.reason,
+        ci95=result.ci95,
         source_file=source,
         source_sha256=sha256,
         robot={
@@ -157,7 +224,28 @@ def gain_file(
         created=GainFile.now(),
         tool_version=__version__,
         recorded_gains=recorded_gains,
+        wheelbase=result.wheelbase,
     )
+
+
+def _same_geometry(first: Robot, other: Robot) -> bool:
+    return (first.wheelbase, first.wheel_diameter, first.encoder_counts_per_rev) == (
+        other.wheelbase,
+        other.wheel_diameter,
+        other.encoder_counts_per_rev,
+    )
+
+
+def _check_output(job: EstimateJob, robot_paths: list[Path | None]) -> None:
+    if job.output is None or not job.output.exists():
+        return
+    target = job.output.resolve()
+    for log in job.logs:
+        if target == log.resolve():
+            raise CalibError(f"{job.output}: the gain file would overwrite the log itself")
+    for path in robot_paths:
+        if path is not None and target == path.resolve():
+            raise CalibError(f"{job.output}: the gain file would overwrite the robot file itself")
 
 
 def run_estimate(job: EstimateJob) -> EstimateOutcome:
@@ -165,44 +253,92 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
 
     Raises:
         FormatError: Unreadable or invalid log or robot file; unwritable output.
-        CalibError: Inconsistent request (for example u1 in model form without commands).
+        CalibError: Inconsistent request (for example u1 in model form without commands,
+            several logs with ``mrac``, logs of robots with a different nominal geometry).
     """
-    if (
-        job.output is not None
-        and job.output.exists()
-        and job.output.resolve() == job.log.resolve()
-    ):
-        raise CalibError(f"{job.output}: the gain file would overwrite the log itself")
-    robot, robot_path = resolve_robot(job.log, job.robot_file)
-    if (
-        job.output is not None
-        and robot_path is not None
-        and job.output.exists()
-        and job.output.resolve() == robot_path.resolve()
-    ):
-        raise CalibError(f"{job.output}: the gain file would overwrite the robot file itself")
+    if job.method not in (*METHODS, "all"):
+        raise MethodUnsupportedError(f"unknown method {job.method!r}")
+    if job.more_logs and job.method != "lsq":
+        raise MethodUnsupportedError(
+            f"{len(job.logs)} logs: only --method lsq pools several logs into one estimate "
+            f"(--method {job.method} estimates one); use --method lsq"
+        )
+    resolved = [resolve_robot(log, job.robot_file, heading=job.heading) for log in job.logs]
+    _check_output(job, [path for _, path in resolved])
+    robot, robot_path = resolved[0]
+    for log, (other, _) in zip(job.more_logs, resolved[1:], strict=True):
+        if not _same_geometry(robot, other):
+            raise CalibError(
+                f"{log}: its robot has another nominal geometry (wheelbase, wheel diameter, "
+                f"counts per revolution) than {job.log}'s; pool runs of one robot only"
+            )
+    runs: list[RunLog] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        run = load_run(job.log, robot, job.progress, checks=job.checks, strict=job.strict)
+        for log, (description, _) in zip(job.logs, resolved, strict=True):
+            runs.append(
+                load_run(log, description, job.progress, checks=job.checks, strict=job.strict)
+            )
     read_notes = tuple(" ".join(str(w.message).split()) for w in caught)
-    est = estimate_gains(run, robot, law=job.law, gamma=job.gamma)
-    source, sha = job.log.name, run.metadata.sha256 or ""
+    robots = [description for description, _ in resolved]
+    if job.method == "all":
+        names = supported_methods(runs[0], robot, _series(runs[0], robot)) or ("mrac",)
+    else:
+        names = (job.method,)
+    results = run_methods(names, runs, robots, law=job.law, gamma=job.gamma)
+    chosen, why = recommend(results) if job.method == "all" else (results[0], "")
+    sources = tuple(
+        (log.name, run.metadata.sha256 or "") for log, run in zip(job.logs, runs, strict=True)
+    )
+    source, sha = job.log.name, sources[0][1]
     written = None
-    usable = math.isfinite(est.c_right) and math.isfinite(est.ci95[0])
-    if job.output is not None and usable and (est.converged or job.force):
-        write_gains(
-            job.output,
-            gain_file(est, robot, source, sha, recorded_gains=gains_in_force(run, robot)),
-        )
-        written = job.output
-    elif job.output is not None and job.force and not usable:
-        est = replace(
-            est,
+    target = chosen
+    if target is None and job.force:
+        usable = [r for r in results if r.usable]
+        target = min(usable, key=lambda r: r.sigma) if usable else None
+    if job.output is not None and target is not None and target.usable:
+        if target.converged or job.force:
+            pooled = len(sources) > 1
+            write_gains(
+                job.output,
+                gain_file(
+                    target,
+                    robot,
+                    ", ".join(f for f, _ in sources) if pooled else source,
+                    "" if pooled else sha,
+                    recorded_gains=gains_in_force(runs[0], robot),
+                ),
+            )
+            written = job.output
+    elif job.output is not None and job.force and target is not None:
+        target = replace(
+            target,
             warnings=(
-                *est.warnings,
+                *target.warnings,
                 f"no gain file written to {job.output}: the log gave no gain to write",
             ),
         )
+        results = tuple(target if r.method == target.method else r for r in results)
+        chosen = target if chosen is not None else None
     return EstimateOutcome(
-        est, robot, robot_path, source, sha, written, run.metadata.messages, read_notes
+        results=results,
+        chosen=chosen,
+        why=why,
+        robot=robot,
+        robot_path=robot_path,
+        source_file=source,
+        sha256=sha,
+        written=written,
+        messages=tuple(m for run in runs for m in run.metadata.messages),
+        read_warnings=read_notes,
+        sources=sources,
+        compared=job.method == "all",
     )
+
+
+def _series(run: RunLog, robot: Robot) -> AbsoluteSeries | None:
+    """The run's absolute measurements, None when it has none (the methods then say why)."""
+    try:
+        return absolute_measurements(run, robot)
+    except NoHeadingSourceError:
+        return None

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+from calib.errors import CalibError
 from formats.robot import (
     AdaptationParams,
     CrossCouplingParams,
@@ -30,6 +31,7 @@ __all__ = [
     "resolve_robot",
     "robot_from_sim",
     "sim_config",
+    "with_heading",
 ]
 
 
@@ -157,7 +159,30 @@ def find_robot_file(log: Path) -> Path | None:
     return None
 
 
-def resolve_robot(log: Path, robot_file: Path | None) -> tuple[Robot, Path | None]:
-    """Load the given robot file, or the one found beside the log, or the defaults."""
+def with_heading(robot: Robot, topic: str | None) -> Robot:
+    """``robot`` with ``heading.topic`` set to ``topic`` (None keeps the robot file's).
+
+    Raises:
+        CalibError: An empty topic name.
+    """
+    if topic is None:
+        return robot
+    if not topic.strip():
+        raise CalibError("--heading: the topic name is empty")
+    return replace(robot, heading=replace(robot.heading, topic=topic.strip()))
+
+
+def resolve_robot(
+    log: Path, robot_file: Path | None, *, heading: str | None = None
+) -> tuple[Robot, Path | None]:
+    """Load the given robot file, or the one found beside the log, or the defaults.
+
+    Args:
+        log: The log the robot drove.
+        robot_file: Robot file given on the command line, or None to look beside the log.
+        heading: Heading reference topic overriding the robot file's ``heading.topic``
+            (``--heading``); None keeps it.
+    """
     path = robot_file if robot_file is not None else find_robot_file(log)
-    return (load_robot(path) if path is not None else Robot()), path
+    robot = load_robot(path) if path is not None else Robot()
+    return with_heading(robot, heading), path

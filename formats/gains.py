@@ -4,7 +4,8 @@ Layout::
 
     encoder_compensation: {c_left: 1.0, c_right: 1.00401}
     ratio: 1.00401            # implied d_right / d_left
-    method: mrac-replay-pi
+    method: mrac              # mrac or lsq (older files: mrac-replay-<law>)
+    wheelbase: 0.5203         # optional: the estimated wheelbase (m), when the method gave one
     converged: true
     reason: ...               # why not converged (empty when converged)
     ci95: [1.00392, 1.00410]  # 95 % interval of c_right (c_left = 1)
@@ -28,7 +29,15 @@ from typing import Any
 from formats.atomic import atomic_write
 from formats.errors import GainFileError
 
-__all__ = ["GainFile", "gains_text", "read_gains", "write_gains"]
+__all__ = ["GainFile", "gains_text", "method_name", "read_gains", "write_gains"]
+
+
+def method_name(method: str) -> str:
+    """The method a gain file's ``method`` names: ``mrac`` or ``lsq``.
+
+    Gain files written before the methods had names hold ``mrac-replay-<law>``.
+    """
+    return "mrac" if method.startswith("mrac-replay-") else method
 
 
 @dataclass(frozen=True)
@@ -38,7 +47,8 @@ class GainFile:
     Attributes:
         c_left: Left encoder compensation gain.
         c_right: Right encoder compensation gain.
-        method: How the gain was estimated.
+        method: How the gain was estimated: ``mrac`` or ``lsq`` (older files:
+            ``mrac-replay-<law>``, see :func:`method_name`).
         converged: Whether the estimate converged.
         reason: Why it did not converge (empty when it did).
         ci95: 95 % interval ``(low, high)`` of ``c_right`` with ``c_left`` fixed.
@@ -53,6 +63,8 @@ class GainFile:
             gain files written before this key existed. The estimate is absolute: it already
             includes these gains, ``calib export --into`` uses them only to check that the
             controller file is still the one the robot ran with.
+        wheelbase: Wheelbase the method estimated (m), None when it estimated none (the
+            nominal one is ``robot["wheelbase"]``).
     """
 
     c_left: float
@@ -67,6 +79,7 @@ class GainFile:
     created: str
     tool_version: str
     recorded_gains: tuple[float, float] | None = None
+    wheelbase: float | None = None
 
     @property
     def ratio(self) -> float:
@@ -87,6 +100,10 @@ def gains_text(gains: GainFile) -> str:
         "encoder_compensation": {"c_left": gains.c_left, "c_right": gains.c_right},
         "ratio": gains.ratio,
         "method": gains.method,
+    }
+    if gains.wheelbase is not None:
+        doc["wheelbase"] = gains.wheelbase
+    doc |= {
         "converged": gains.converged,
         "reason": gains.reason,
         "ci95": [gains.ci95[0], gains.ci95[1]],
@@ -170,6 +187,11 @@ def read_gains(path: Path) -> GainFile:
         recorded = (_get(in_force, "c_left", float, path), _get(in_force, "c_right", float, path))
         if not (recorded[0] > 0 and recorded[1] > 0):
             raise GainFileError(f"{path}: recorded_gains must be positive")
+    wheelbase = None
+    if doc.get("wheelbase") is not None:
+        wheelbase = _get(doc, "wheelbase", float, path)
+        if not wheelbase > 0:
+            raise GainFileError(f"{path}: wheelbase must be positive")
     created = _get(doc, "created", str, path)
     try:
         datetime.fromisoformat(created)
@@ -188,4 +210,5 @@ def read_gains(path: Path) -> GainFile:
         created=created,
         tool_version=_get(doc, "tool_version", str, path),
         recorded_gains=recorded,
+        wheelbase=wheelbase,
     )

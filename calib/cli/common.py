@@ -21,6 +21,7 @@ if TYPE_CHECKING:
 __all__ = [
     "PROGRESS_MIN_BYTES",
     "GammaOpt",
+    "HeadingOpt",
     "LogArg",
     "NoChecks",
     "Quiet",
@@ -40,6 +41,15 @@ LogArg = Annotated[Path, typer.Argument(help="Log: CSV, MCAP, ROS 1 bag or ROS 2
 RobotOpt = Annotated[
     Path | None,
     typer.Option(help="Robot file (default: <log>.robot.yaml or robot.yaml beside the log)."),
+]
+HeadingOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--heading",
+        metavar="TOPIC",
+        help="Heading reference topic (LaserScan, Imu, PoseStamped or Odometry) for this run, "
+        "overriding the robot file's heading.topic.",
+    ),
 ]
 VariantOpt = Annotated[
     list[str] | None,

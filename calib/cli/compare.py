@@ -13,6 +13,7 @@ import typer
 
 from calib.cli.common import (
     GammaOpt,
+    HeadingOpt,
     LogArg,
     NoChecks,
     Quiet,
@@ -36,6 +37,7 @@ DEFAULT_VARIANTS = ("cross-coupling:adapt=off", "robot-file")
 def compare(
     log: LogArg,
     robot: RobotOpt = None,
+    heading: HeadingOpt = None,
     variant: VariantOpt = None,
     gamma: GammaOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON lines.")] = False,
@@ -62,7 +64,7 @@ def compare(
             variants += grid("gamma", gamma)
         if not variants:
             variants = [parse_variant(s) for s in DEFAULT_VARIANTS]
-        description, _ = resolve_robot(log, robot)
+        description, _ = resolve_robot(log, robot, heading=heading)
         run = load_run(log, description, progress, checks=not no_checks, strict=strict)
         replays, rows = compare_variants(run, description, variants)
         if plot is not None:

@@ -1,20 +1,38 @@
-"""``calib estimate LOG``: the encoder compensation gain of a recorded calibration run."""
+"""``calib estimate LOG [LOG ...]``: the encoder compensation gain of recorded calibration runs."""
 
 from __future__ import annotations
 
 import json
 import math
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from calib.cli.common import LogArg, NoChecks, Quiet, RobotOpt, Strict, Verbose, log_command
+from calib.cli.common import (
+    HeadingOpt,
+    NoChecks,
+    Quiet,
+    RobotOpt,
+    Strict,
+    Verbose,
+    log_command,
+)
 from calib.errors import NotConvergedError
 from calib.job import EstimateJob, EstimateOutcome, run_estimate
+from calib.methods import MethodResult
 from replay.mrac import AdaptationLaw
 
-__all__ = ["estimate"]
+__all__ = ["Method", "estimate"]
+
+
+class Method(StrEnum):
+    """Estimation methods of ``calib estimate``."""
+
+    MRAC = "mrac"
+    LSQ = "lsq"
+    ALL = "all"
 
 
 def _positive(value: float | None) -> float | None:
@@ -24,8 +42,24 @@ def _positive(value: float | None) -> float | None:
 
 
 def estimate(
-    log: LogArg,
+    logs: Annotated[
+        list[Path],
+        typer.Argument(
+            help="Log(s): CSV, MCAP, ROS 1 bag or ROS 2 bag; several logs of one robot are "
+            "pooled into one estimate (--method lsq).",
+            show_default=False,
+        ),
+    ],
     robot: RobotOpt = None,
+    method: Annotated[
+        Method,
+        typer.Option(
+            help="mrac (the paper's replayed MRAC), lsq (maximum likelihood from every "
+            "measurement) or all (a table of every method the log supports; -o writes the "
+            "recommended one)."
+        ),
+    ] = Method.MRAC,
+    heading: HeadingOpt = None,
     adaptation: Annotated[
         AdaptationLaw | None, typer.Option(help="Adaptation law (default: the robot file's).")
     ] = None,
@@ -47,7 +81,13 @@ def estimate(
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
-    """Estimate the encoder compensation gain by replaying the exact MRAC over the log."""
+    """Estimate the encoder compensation gain (default: replaying the exact MRAC over the log)."""
+    if len(logs) > 1 and method is not Method.LSQ:
+        raise typer.BadParameter(
+            f"{len(logs)} logs: only --method lsq pools several logs into one estimate",
+            param_hint="LOGS",
+        )
+    log = logs[0]
     with log_command(log, quiet, verbose, "estimate") as progress:
         job = run_estimate(
             EstimateJob(
@@ -60,6 +100,9 @@ def estimate(
                 progress=progress,
                 checks=not no_checks,
                 strict=strict,
+                method=method.value,
+                more_logs=tuple(logs[1:]),
+                heading=heading,
             )
         )
     if as_json:
@@ -68,32 +111,90 @@ def estimate(
         _print_text(job)
     for note in job.read_warnings:
         typer.echo(f"calib: warning: {note}", err=True)
-    for remark in job.estimate.warnings:
-        typer.echo(f"calib: warning: {log}: {remark}", err=True)
-    if not job.estimate.converged:
-        typer.echo(f"calib: not converged: {log}: {job.estimate.reason}", err=True)
+    for r in job.results:
+        for remark in r.warnings:
+            typer.echo(f"calib: warning: {log}: {remark}", err=True)
+    if not job.converged:
+        reason = job.chosen.reason if job.chosen is not None else job.why
+        typer.echo(f"calib: not converged: {log}: {reason}", err=True)
         raise typer.Exit(int(NotConvergedError.exit_code))
 
 
-def _print_text(job: EstimateOutcome) -> None:
-    e = job.estimate
-    typer.echo(f"log: {job.source_file}  ({e.duration_s:.1f} s, {e.distance_m:.2f} m)")
-    typer.echo(f"robot: {job.robot_path or 'defaults (no robot file found)'}")
-    if job.messages:
-        typer.echo("messages: " + ", ".join(f"{topic} {n}" for topic, n in job.messages))
-    if math.isfinite(e.c_right) and math.isfinite(e.ci95[0]):
-        typer.echo(
-            f"encoder compensation: c_left = {e.c_left:.6f}, c_right = {e.c_right:.6f} "
-            f"(95 % interval {e.ci95[0]:.6f} .. {e.ci95[1]:.6f})"
+def _uncertainty(r: MethodResult) -> str:
+    def g(value: float) -> str:
+        return f"{value:.2g}" if math.isfinite(value) else "n/a"
+
+    return (
+        f"sigma {g(r.sigma)}, Cramér-Rao bound {g(r.crlb)} of this log "
+        f"(sigma/CRLB {r.sigma_over_crlb:.3g})"
+    )
+
+
+def _method_line(r: MethodResult) -> str:
+    e = r.mrac
+    if e is not None:
+        return (
+            f"method: mrac ({e.mrac.law.value} law, gamma {e.mrac.gamma:g}, gamma_p "
+            f"{e.mrac.effective_gamma_p:g}, u1 {e.mrac.u1.value}), {e.n_steps} adaptation "
+            f"steps from {e.n_measurements} orientations ({e.n_discarded} discarded)"
         )
-        typer.echo(f"implied wheel diameter ratio d_right/d_left = {e.ratio:.6f}")
+    noise = ", ".join(f"{k} {v:.2g}" for k, v in r.noise)
+    runs = f" over {r.n_runs} runs" if r.n_runs > 1 else ""
+    return (
+        f"method: lsq (maximum likelihood{runs}, {', '.join(r.sensors)}), {r.n_measurements} "
+        f"measurements ({r.n_outliers} outliers), noise {noise or 'n/a'}"
+    )
+
+
+def _print_estimate(r: MethodResult) -> None:
+    if r.usable:
+        typer.echo(
+            f"encoder compensation: c_left = {r.c_left:.6f}, c_right = {r.c_right:.6f} "
+            f"(95 % interval {r.ci95[0]:.6f} .. {r.ci95[1]:.6f})"
+        )
+        typer.echo(f"implied wheel diameter ratio d_right/d_left = {r.ratio:.6f}")
     else:
         typer.echo("encoder compensation: no estimate (the log gave no gain with an interval)")
+    typer.echo(f"uncertainty: {_uncertainty(r)}")
+    if r.wheelbase is not None:
+        typer.echo(f"estimated wheelbase: {r.wheelbase:.6f} m")
+    typer.echo(_method_line(r))
+    for note in r.refused:
+        typer.echo(f"refused: {note}")
+    typer.echo(f"verdict: {r.verdict}")
+
+
+def _print_table(job: EstimateOutcome) -> None:
     typer.echo(
-        f"method: {e.method} (gamma {e.mrac.gamma:g}, gamma_p {e.mrac.effective_gamma_p:g}, "
-        f"u1 {e.mrac.u1.value}), {e.n_steps} adaptation steps from {e.n_measurements} "
-        f"orientations ({e.n_discarded} discarded)"
+        f"{'method':<7} {'ratio':>10} {'95 % interval':>23} {'sigma':>9} {'sigma/CRLB':>10}  "
+        "verdict"
     )
-    typer.echo(f"verdict: {'converged' if e.converged else 'NOT converged: ' + e.reason}")
+    for r in job.results:
+        ratio = f"{r.ratio:.6f}" if math.isfinite(r.ratio) else "-"
+        ci = f"{r.ci95[0]:.6f} .. {r.ci95[1]:.6f}" if r.usable else "-"
+        sigma = f"{r.sigma:.2g}" if math.isfinite(r.sigma) else "-"
+        soc = f"{r.sigma_over_crlb:.2f}" if math.isfinite(r.sigma_over_crlb) else "-"
+        typer.echo(f"{r.method:<7} {ratio:>10} {ci:>23} {sigma:>9} {soc:>10}  {r.verdict}")
+    if job.results:
+        typer.echo(f"Cramér-Rao bound of this log: {job.results[0].crlb:.2g}")
+    if job.chosen is not None:
+        typer.echo(f"recommended: {job.chosen.method} ({job.why})")
+    else:
+        typer.echo(f"recommended: none ({job.why})")
+
+
+def _print_text(job: EstimateOutcome) -> None:
+    r = job.chosen or job.results[0]
+    names = ", ".join(f for f, _ in job.sources) if len(job.sources) > 1 else job.source_file
+    typer.echo(f"log: {names}  ({r.duration_s:.1f} s, {r.distance_m:.2f} m)")
+    typer.echo(f"robot: {job.robot_path or 'defaults (no robot file found)'}")
+    if job.robot.heading.topic is not None:
+        typer.echo(f"heading: {job.robot.heading.topic}")
+    if job.messages:
+        typer.echo("messages: " + ", ".join(f"{topic} {n}" for topic, n in job.messages))
+    if job.compared:
+        _print_table(job)
+    else:
+        _print_estimate(r)
     if job.written is not None:
         typer.echo(f"gain file written to {job.written}")

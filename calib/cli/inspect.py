@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from calib.cli.common import Quiet, Verbose, reported_errors, timed
+from calib.cli.common import HeadingOpt, Quiet, Verbose, reported_errors, timed
 from calib.robot_config import resolve_robot
 from formats.inspect import inspect_log
 
@@ -21,12 +21,13 @@ def inspect(
         Path | None,
         typer.Option(help="Robot file (default: <log>.robot.yaml or robot.yaml beside the log)."),
     ] = None,
+    heading: HeadingOpt = None,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
     """Show the log's format, topics, rates, the topic mapping and warnings."""
     with reported_errors(), timed(verbose, "inspection of " + str(log)):
-        description, robot_path = resolve_robot(log, robot)
+        description, robot_path = resolve_robot(log, robot, heading=heading)
         report = inspect_log(log, description)
     typer.echo(
         f"log: {report.path}  ({report.fmt}, {report.size_bytes / 1e6:.2f} MB, "

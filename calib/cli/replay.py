@@ -9,6 +9,7 @@ import typer
 
 from calib.cli.common import (
     GammaOpt,
+    HeadingOpt,
     LogArg,
     NoChecks,
     Quiet,
@@ -28,6 +29,7 @@ __all__ = ["replay"]
 def replay(
     log: LogArg,
     robot: RobotOpt = None,
+    heading: HeadingOpt = None,
     variant: Annotated[
         list[str] | None,
         typer.Option(
@@ -49,7 +51,7 @@ def replay(
             variants += grid("gamma", gamma)
         if not variants:
             variants = [Variant("robot")]
-        description, _ = resolve_robot(log, robot)
+        description, _ = resolve_robot(log, robot, heading=heading)
         results = replay_variants(
             load_run(log, description, progress, checks=not no_checks, strict=strict),
             description,

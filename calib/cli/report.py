@@ -10,6 +10,7 @@ from typing import Annotated
 import typer
 
 from calib.cli.common import (
+    HeadingOpt,
     LogArg,
     NoChecks,
     Quiet,
@@ -39,6 +40,7 @@ def report(
         typer.Option(help="Also write each page as PNG into this folder (created if missing)."),
     ] = None,
     robot: RobotOpt = None,
+    heading: HeadingOpt = None,
     no_checks: NoChecks = False,
     strict: Strict = False,
     quiet: Quiet = False,
@@ -46,7 +48,7 @@ def report(
 ) -> None:
     """Write a multi-page PDF report (and PNGs) of a calibration run."""
     with log_command(log, quiet, verbose, "report") as progress:
-        description, _ = resolve_robot(log, robot)
+        description, _ = resolve_robot(log, robot, heading=heading)
         run = load_run(log, description, progress, checks=not no_checks, strict=strict)
         built = build_report(run, description, read_gains(gains) if gains else None)
         from matplotlib.backends.backend_pdf import PdfPages  # noqa: PLC0415

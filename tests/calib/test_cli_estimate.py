@@ -32,7 +32,8 @@ def test_json_summary_schema(wall_log):
     }
     for key, kind in types.items():
         assert isinstance(doc[key], kind), key
-    assert doc["method"] == "mrac-replay-pi"
+    assert doc["method"] == "mrac"
+    assert doc["adaptation"]["law"] == "pi"
     assert doc["converged"] is True
     low, high = doc["ci95"]
     assert high - low < 2e-3
@@ -61,7 +62,8 @@ def test_adaptation_options_change_the_method(wall_log):
     )
     assert result.exit_code == ExitCode.OK, result.output
     doc = json.loads(result.stdout)
-    assert doc["method"] == "mrac-replay-integral"
+    assert doc["method"] == "mrac"
+    assert doc["adaptation"]["law"] == "integral"
     assert doc["adaptation"]["gamma"] == 0.5
     assert doc["adaptation"]["gamma_p"] == 0.0
 

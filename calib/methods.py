@@ -1,0 +1,450 @@
+"""The one seam between the commands and the estimators: the methods ``mrac`` and ``lsq``.
+
+Every command that estimates (``calib estimate``, its JSON and gain file) sees only
+:class:`MethodResult`, :func:`run_method`, :func:`run_methods` and :func:`supported_methods`.
+
+- ``mrac``: the paper's method, the exact MRAC replayed over one run
+  (:func:`calib.estimate.estimate_gains`); its verdicts are :mod:`calib.estimate`'s.
+- ``lsq``: the maximum-likelihood estimate of :mod:`calib.lsq` from everything a run holds;
+  its verdicts are :func:`lsq_verdict`'s (same names as the MRAC's where they mean the same).
+
+Both report ``crlb``: the Cramér-Rao standard deviation of the ratio for this log, its
+geometry and its measured noise (:func:`calib.crlb.ratio_crlb`, as computed by the ``lsq``
+estimate of the same log), and ``sigma_over_crlb``: the estimate's standard deviation over it
+(for ``mrac`` the 95 % half-width over 1.96).
+
+Backend today: ``lsq`` is :func:`calib.lsq.estimate_lsq` on the sonar wall data of one run;
+pooling several runs raises :class:`PoolingUnavailableError` in :func:`_lsq_backend` (the one
+place to switch to the pooled estimator).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.errors import CalibError, ExitCode
+from calib.estimate import Estimate, EstimateLimits, estimate_gains
+from calib.lsq import LsqEstimate, estimate_lsq, wall_run_data
+from formats.absolute import AbsoluteSeries
+from formats.robot import Robot
+from formats.run import RunLog
+
+__all__ = [
+    "METHODS",
+    "LsqLimits",
+    "MethodResult",
+    "MethodUnsupportedError",
+    "PoolingUnavailableError",
+    "lsq_verdict",
+    "recommend",
+    "run_method",
+    "run_methods",
+    "supported_methods",
+]
+
+METHODS = ("mrac", "lsq")
+"""Method names, the paper's first."""
+
+_Z95 = 1.959963984540054  # Phi^-1(0.975)
+_TIE = 0.05  # sigmas within 5 % of each other are a tie (the paper's mrac is recommended)
+
+
+class MethodUnsupportedError(CalibError, ValueError):
+    """The method cannot estimate from these runs (an unknown name, mrac with several logs)."""
+
+    exit_code = ExitCode.USAGE
+
+
+class PoolingUnavailableError(CalibError, NotImplementedError):
+    """Pooling several runs into one estimate needs the pooled least-squares estimator."""
+
+
+@dataclass(frozen=True)
+class LsqLimits:
+    """When a least-squares estimate counts as converged.
+
+    Attributes:
+        min_measurements: Fewest inlier absolute measurements (headings).
+        min_distance: Shortest total encoder-measured travel (m).
+        max_outlier_share: Largest share of the measurements flagged as outliers.
+        min_noise: Smallest heading noise (rad) of a real sensor (constant readings below).
+        max_interval: Widest 95 % interval of the ratio, ``(floor, share)`` as in
+            :class:`calib.estimate.EstimateLimits`.
+    """
+
+    min_measurements: int = 9
+    min_distance: float = 2.0
+    max_outlier_share: float = 0.5
+    min_noise: float = 1e-7
+    max_interval: tuple[float, float] = (4e-3, 0.5)
+
+    def interval_bound(self, ratio: float) -> float:
+        """Widest acceptable 95 % interval of the ratio (dimensionless)."""
+        floor, share = self.max_interval
+        return max(floor, share * abs(ratio - 1.0))
+
+
+@dataclass(frozen=True)
+class MethodResult:
+    """One method's estimate of the wheel diameter ratio, with its verdict.
+
+    Attributes:
+        method: ``mrac`` or ``lsq``.
+        c_left: Left encoder compensation gain (1: the ratio is on the right).
+        c_right: Right gain, the estimated ratio ``d_R / d_L`` (NaN when none).
+        ci95: 95 % interval of ``c_right`` (NaN when it cannot be computed).
+        sigma: Standard deviation of ``c_right`` (``mrac``: the 95 % half-width / 1.96).
+        crlb: Cramér-Rao standard deviation of the ratio for these runs (NaN when the
+            least-squares model cannot be evaluated on them).
+        converged: Verdict.
+        reason: Why not converged (empty when converged).
+        failed_test: The first verdict test that failed, or None.
+        n_measurements: Absolute measurements used (``mrac``: valid orientations).
+        n_outliers: Measurements discarded (``mrac``: by the sonar filter; ``lsq``: flagged
+            as outliers).
+        distance_m: Encoder-measured centre travel, summed over the runs (m).
+        duration_s: Duration, summed over the runs (s).
+        n_runs: Runs pooled.
+        wheelbase: Estimated wheelbase (m), None when the method does not estimate it.
+        wheelbase_ci95: Its 95 % interval (m), or None.
+        noise: ``(name, value)`` noise seen in the runs (rad or m, name says which).
+        sensors: Heading sources used (``sonar``, ``laser``, ...).
+        refused: Messages about sources the estimator refused to use.
+        warnings: Remarks that make the interval less trustworthy.
+        mrac: The MRAC estimate (``mrac`` only).
+        lsq: The least-squares estimate (``lsq``; for ``mrac`` the one its ``crlb`` came from).
+    """
+
+    method: str
+    c_left: float
+    c_right: float
+    ci95: tuple[float, float]
+    sigma: float
+    crlb: float
+    converged: bool
+    reason: str
+    failed_test: str | None
+    n_measurements: int
+    n_outliers: int
+    distance_m: float
+    duration_s: float
+    n_runs: int = 1
+    wheelbase: float | None = None
+    wheelbase_ci95: tuple[float, float] | None = None
+    noise: tuple[tuple[str, float], ...] = ()
+    sensors: tuple[str, ...] = ()
+    refused: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+    mrac: Estimate | None = None
+    lsq: LsqEstimate | None = None
+
+    @property
+    def ratio(self) -> float:
+        """Estimated wheel diameter ratio ``d_R / d_L = c_right / c_left``."""
+        return self.c_right / self.c_left
+
+    @property
+    def sigma_over_crlb(self) -> float:
+        """``sigma / crlb`` (1 is efficient; NaN when either is unknown)."""
+        if math.isfinite(self.sigma) and math.isfinite(self.crlb) and self.crlb > 0:
+            return self.sigma / self.crlb
+        return math.nan
+
+    @property
+    def usable(self) -> bool:
+        """Whether there is a gain with an interval to write."""
+        return math.isfinite(self.c_right) and math.isfinite(self.ci95[0])
+
+    @property
+    def verdict(self) -> str:
+        """``converged`` or ``NOT converged: <reason>``."""
+        return "converged" if self.converged else f"NOT converged: {self.reason}"
+
+
+def _distance(runs: Sequence[RunLog], robots: Sequence[Robot]) -> float:
+    total = 0.0
+    for run, robot in zip(runs, robots, strict=True):
+        if run.ticks.shape[0]:
+            rim = math.pi * robot.wheel_diameter / robot.encoder_counts_per_rev
+            total += float(np.mean(run.ticks[-1] - run.ticks[0]) * rim)
+    return total
+
+
+def _has_sonar(run: RunLog) -> bool:
+    return bool(run.sonar_front.time_ns.size and run.sonar_rear.time_ns.size)
+
+
+def supported_methods(run: RunLog, robot: Robot, series: AbsoluteSeries | None) -> tuple[str, ...]:
+    """The methods that can estimate from ``run`` (in :data:`METHODS` order).
+
+    Args:
+        run: The run.
+        robot: Its robot description.
+        series: Its absolute measurements (:func:`calib.sources.absolute_measurements`),
+            None when it gave none (the estimators then give the verdict).
+
+    ``mrac`` needs the two side sonars as the heading source; ``lsq`` (today's backend) too.
+    """
+    del robot  # the heading source is already chosen in ``series``
+    sonar = _has_sonar(run) and (series is None or series.sensor == "sonar")
+    return ("mrac", "lsq") if sonar else ()
+
+
+def lsq_verdict(
+    est: LsqEstimate, distance: float, lim: LsqLimits | None = None
+) -> tuple[str | None, str]:
+    """The first least-squares verdict test that fails, ``(name, reason)``, or ``(None, "")``.
+
+    Tests, in order: ``measurements``, ``distance``, ``outlier_share``, ``ratio_determined``,
+    ``noise``, ``interval_width``.
+    """
+    lim = lim or LsqLimits()
+    n = est.n_theta
+    total = est.theta_outliers.size + est.distance_outliers.size
+    width = est.ci95[1] - est.ci95[0]
+    bound = lim.interval_bound(est.ratio) if math.isfinite(est.ratio) else math.nan
+    crlb = est.crlb.ratio_sigma
+    tests: tuple[tuple[str, bool, str], ...] = (
+        (
+            "measurements",
+            n < lim.min_measurements,
+            f"too few measurements: {n} inlier headings, at least {lim.min_measurements} needed",
+        ),
+        (
+            "distance",
+            distance < lim.min_distance,
+            f"too short: {distance:.2f} m driven, at least {lim.min_distance:g} m needed",
+        ),
+        (
+            "outlier_share",
+            est.n_outliers > lim.max_outlier_share * max(total, 1),
+            (
+                f"mostly outliers: {est.n_outliers} of {total} measurements disagree with the "
+                f"model, at most {lim.max_outlier_share:.0%} accepted (wrong wall side or "
+                "sensor geometry in the robot file?)"
+            ),
+        ),
+        (
+            "ratio_determined",
+            not (math.isfinite(est.sigma) and math.isfinite(crlb) and crlb > 0),
+            (
+                "ratio not determined: the measurements do not constrain the wheel diameter "
+                "ratio (no travel between them?)"
+            ),
+        ),
+        (
+            "noise",
+            not est.sigma_theta >= lim.min_noise,
+            "the headings show no noise at all (constant readings): no interval can be trusted",
+        ),
+        (
+            "interval_width",
+            not width <= bound,
+            (
+                f"interval too wide: the 95 % interval of the ratio is {width:.2g} wide, at "
+                f"most {bound:.2g} accepted (the larger of {lim.max_interval[0]:g} and "
+                f"{lim.max_interval[1]:g} x |ratio - 1|); drive a longer run"
+            ),
+        ),
+    )
+    for name, failed, reason in tests:
+        if failed:
+            return name, reason
+    return None, ""
+
+
+def _lsq_backend(runs: Sequence[RunLog], robots: Sequence[Robot]) -> LsqEstimate:
+    """Today's least-squares backend: one sonar wall run.
+
+    Raises:
+        PoolingUnavailableError: Several runs (the pooled estimator is not wired yet).
+        CalibError: Too few measurements (:class:`calib.crlb.WallRunDataError`).
+    """
+    if len(runs) > 1:
+        raise PoolingUnavailableError(
+            f"pooling {len(runs)} runs into one estimate needs the pooled least-squares "
+            "estimator, which this build does not have yet; estimate one log at a time"
+        )
+    run, robot = runs[0], robots[0]
+    return estimate_lsq(wall_run_data(run, robot, mount_offset=robot.sonar.mount_offset))
+
+
+def _bound_only(runs: Sequence[RunLog], robots: Sequence[Robot]) -> LsqEstimate | CalibError:
+    """The least-squares fit for ``mrac``'s Cramér-Rao bound only: it never fails the MRAC.
+
+    Numerical trouble on a degenerate log (and its warnings) means no bound, not an error.
+    """
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            return _lsq_backend(runs, robots)
+    except (CalibError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+        return CalibError(f"no Cramér-Rao bound: {err}")
+
+
+def _lsq_result(
+    runs: Sequence[RunLog], robots: Sequence[Robot], lsq: LsqEstimate | CalibError
+) -> MethodResult:
+    distance = _distance(runs, robots)
+    duration = float(sum(r.duration for r in runs))
+    if isinstance(lsq, CalibError):
+        message = " ".join(str(lsq).split())
+        return MethodResult(
+            method="lsq", c_left=1.0, c_right=math.nan, ci95=(math.nan, math.nan),
+            sigma=math.nan, crlb=math.nan, converged=False,
+            reason=f"too few measurements: {message}", failed_test="measurements",
+            n_measurements=0, n_outliers=0, distance_m=distance, duration_s=duration,
+            n_runs=len(runs), sensors=("sonar",),
+        )  # fmt: skip
+    failed, reason = lsq_verdict(lsq, distance)
+    noise = [("heading_rad", lsq.sigma_theta)]
+    if math.isfinite(lsq.sigma_distance):
+        noise.append(("lateral_m", lsq.sigma_distance))
+    return MethodResult(
+        method="lsq",
+        c_left=1.0,
+        c_right=lsq.ratio,
+        ci95=lsq.ci95,
+        sigma=lsq.sigma,
+        crlb=lsq.crlb.ratio_sigma,
+        converged=failed is None,
+        reason=reason,
+        failed_test=failed,
+        n_measurements=int(lsq.theta_outliers.size),
+        n_outliers=lsq.n_outliers,
+        distance_m=distance,
+        duration_s=duration,
+        n_runs=len(runs),
+        noise=tuple(noise),
+        sensors=("sonar",),
+        lsq=lsq,
+    )
+
+
+def _mrac_result(
+    run: RunLog,
+    robot: Robot,
+    lsq: LsqEstimate | CalibError,
+    law: str | None,
+    gamma: float | None,
+    limits: EstimateLimits | None,
+) -> MethodResult:
+    est = estimate_gains(run, robot, law=law, gamma=gamma, limits=limits)
+    half = 0.5 * (est.ci95[1] - est.ci95[0])
+    bound = lsq if isinstance(lsq, LsqEstimate) else None
+    return MethodResult(
+        method="mrac",
+        c_left=est.c_left,
+        c_right=est.c_right,
+        ci95=est.ci95,
+        sigma=half / _Z95 if math.isfinite(half) else math.nan,
+        crlb=bound.crlb.ratio_sigma if bound is not None else math.nan,
+        converged=est.converged,
+        reason=est.reason,
+        failed_test=est.failed_test,
+        n_measurements=est.n_measurements,
+        n_outliers=est.n_discarded,
+        distance_m=est.distance_m,
+        duration_s=est.duration_s,
+        noise=(("heading_rad", est.noise_rad),),
+        sensors=("sonar",),
+        warnings=est.warnings,
+        mrac=est,
+        lsq=bound,
+    )
+
+
+def run_methods(
+    names: Sequence[str],
+    runs: Sequence[RunLog],
+    robot: Robot | Sequence[Robot],
+    *,
+    law: str | None = None,
+    gamma: float | None = None,
+    limits: EstimateLimits | None = None,
+) -> tuple[MethodResult, ...]:
+    """Estimate with each of ``names`` (the least-squares fit is made once and shared).
+
+    Args:
+        names: Methods, from :data:`METHODS`.
+        runs: The runs (``mrac``: exactly one).
+        robot: One robot description for every run, or one per run.
+        law: ``mrac``: adaptation law override.
+        gamma: ``mrac``: integral adaptation gain override (1/rad^2).
+        limits: ``mrac``: convergence limits.
+
+    Raises:
+        MethodUnsupportedError: An unknown method, no run, or ``mrac`` with several runs.
+        PoolingUnavailableError: ``lsq`` with several runs on today's backend.
+    """
+    unknown = [n for n in names if n not in METHODS]
+    if unknown:
+        raise MethodUnsupportedError(
+            f"unknown method {unknown[0]!r}; choose from {', '.join(METHODS)}"
+        )
+    if not runs:
+        raise MethodUnsupportedError("no run to estimate from")
+    robots = [robot] * len(runs) if isinstance(robot, Robot) else list(robot)
+    if len(robots) != len(runs):
+        raise MethodUnsupportedError(f"{len(robots)} robot descriptions for {len(runs)} runs")
+    if "mrac" in names and len(runs) > 1:
+        raise MethodUnsupportedError(
+            f"mrac estimates one run at a time, got {len(runs)} logs; pool several logs "
+            "with --method lsq"
+        )
+    lsq: LsqEstimate | CalibError
+    if "lsq" in names:
+        try:
+            lsq = _lsq_backend(runs, robots)
+        except PoolingUnavailableError:
+            raise
+        except CalibError as err:
+            lsq = err
+    else:
+        lsq = _bound_only(runs, robots)
+    out: list[MethodResult] = []
+    for name in names:
+        if name == "mrac":
+            out.append(_mrac_result(runs[0], robots[0], lsq, law, gamma, limits))
+        else:
+            out.append(_lsq_result(runs, robots, lsq))
+    return tuple(out)
+
+
+def run_method(
+    name: str,
+    runs: Sequence[RunLog],
+    robot: Robot | Sequence[Robot],
+    *,
+    law: str | None = None,
+    gamma: float | None = None,
+    limits: EstimateLimits | None = None,
+) -> MethodResult:
+    """Estimate with one method (see :func:`run_methods`)."""
+    return run_methods((name,), runs, robot, law=law, gamma=gamma, limits=limits)[0]
+
+
+def recommend(results: Sequence[MethodResult]) -> tuple[MethodResult | None, str]:
+    """The estimate to use and why: the converged one with the smallest ``sigma``.
+
+    Sigmas within 5 % of each other are a tie, which goes to the paper's ``mrac``. None when
+    no method converged.
+    """
+    converged = [r for r in results if r.converged and math.isfinite(r.sigma)]
+    if not converged:
+        return None, "no method converged"
+    best = min(converged, key=lambda r: r.sigma)
+    if len(converged) == 1:
+        return best, f"{best.method} is the only method that converged"
+    mrac = next((r for r in converged if r.method == "mrac"), None)
+    if mrac is not None and mrac.sigma <= (1.0 + _TIE) * best.sigma:
+        return mrac, (
+            f"the sigmas are within {_TIE:.0%} of each other; the paper's mrac is preferred"
+        )
+    others = ", ".join(f"{r.method} {r.sigma:.2g}" for r in converged if r is not best)
+    return best, f"{best.method} has the smallest sigma ({best.sigma:.2g}; {others})"
