@@ -22,6 +22,7 @@ from calib.identify import (
 )
 from calib.job import EstimateJob, EstimateOutcome, run_estimate
 from calib.lsq import LsqEstimate, estimate_lsq, wall_run_data
+from calib.methods import MethodResult, recommend, run_method, run_methods, supported_methods
 from calib.replaying import VariantReplay, replay_variants
 from calib.report import Report, build_report
 from calib.robot_config import find_robot_file, resolve_robot, robot_from_sim, sim_config
@@ -32,6 +33,7 @@ from calib.simulation import (
     simulate_scenario,
     write_simulated_log,
 )
+from calib.validation import Validation, run_validation, validate
 from calib.variants import Variant, grid, parse_variant, robot_for
 
 __version__ = "0.1.0"
@@ -51,11 +53,13 @@ __all__ = [
     "Extraction",
     "InnerLoopRun",
     "LsqEstimate",
+    "MethodResult",
     "NotConvergedError",
     "OrientationNoise",
     "Report",
     "RunSummary",
     "SimulationReport",
+    "Validation",
     "Variant",
     "VariantMetrics",
     "VariantReplay",
@@ -78,6 +82,7 @@ __all__ = [
     "orientation_noise",
     "parse_variant",
     "ratio_crlb",
+    "recommend",
     "replay_variants",
     "resolve_robot",
     "robot_for",
@@ -85,8 +90,13 @@ __all__ = [
     "run_estimate",
     "run_export",
     "run_log_from_sim",
+    "run_method",
+    "run_methods",
+    "run_validation",
     "sim_config",
     "simulate_scenario",
+    "supported_methods",
+    "validate",
     "wall_run_data",
     "write_simulated_log",
 ]

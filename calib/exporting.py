@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -82,6 +83,9 @@ def _same_file(a: Path, b: Path) -> bool:
 def run_export(job: ExportJob) -> ExportOutcome:
     """Run an export job.
 
+    Warns (``UserWarning``) when the gain file holds an estimated wheelbase: only the ratio is
+    exported.
+
     Raises:
         GainFileError: Invalid gain file.
         ExportError: Refused export (the target is left as it was).
@@ -89,6 +93,12 @@ def run_export(job: ExportJob) -> ExportOutcome:
     """
     gains = read_gains(job.gains)
     name = str(job.gains)
+    if gains.wheelbase is not None:
+        warnings.warn(
+            f"{job.gains}: the gain file holds an estimated wheelbase ({gains.wheelbase:.6g} m); "
+            "the export writes the wheel diameter ratio only, not the wheelbase",
+            stacklevel=2,
+        )
     for target in (job.into, job.output):
         if target is not None and _same_file(target, job.gains):
             raise ExportError(f"{target}: the export would overwrite the gain file itself")

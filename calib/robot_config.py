@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from calib.errors import CalibError
+from calib.errors import CalibError, ExitCode
 from formats.robot import (
     AdaptationParams,
     CrossCouplingParams,
@@ -22,6 +22,7 @@ from replay.simulator import NominalRobot, SimConfig
 from replay.sonar import SonarFilterConfig
 
 __all__ = [
+    "HeadingTopicError",
     "coupling_config",
     "drive_config",
     "filter_config",
@@ -33,6 +34,12 @@ __all__ = [
     "sim_config",
     "with_heading",
 ]
+
+
+class HeadingTopicError(CalibError, ValueError):
+    """An empty ``--heading`` topic name."""
+
+    exit_code = ExitCode.USAGE
 
 
 def drive_config(robot: Robot) -> DriveConfig:
@@ -163,12 +170,12 @@ def with_heading(robot: Robot, topic: str | None) -> Robot:
     """``robot`` with ``heading.topic`` set to ``topic`` (None keeps the robot file's).
 
     Raises:
-        CalibError: An empty topic name.
+        HeadingTopicError: An empty topic name.
     """
     if topic is None:
         return robot
     if not topic.strip():
-        raise CalibError("--heading: the topic name is empty")
+        raise HeadingTopicError("--heading: the topic name is empty")
     return replace(robot, heading=replace(robot.heading, topic=topic.strip()))
 
 

@@ -12,9 +12,11 @@ from calib.cli import compare as compare_cmd
 from calib.cli import estimate as estimate_cmd
 from calib.cli import export as export_cmd
 from calib.cli import inspect as inspect_cmd
+from calib.cli import plan as plan_cmd
 from calib.cli import replay as replay_cmd
 from calib.cli import report as report_cmd
 from calib.cli import simulate as simulate_cmd
+from calib.cli import validate as validate_cmd
 from calib.errors import ExitCode
 
 __all__ = ["app", "main"]
@@ -73,9 +75,11 @@ app.command("compare")(compare_cmd.compare)
 app.command("estimate")(estimate_cmd.estimate)
 app.command("export")(export_cmd.export)
 app.command("inspect")(inspect_cmd.inspect)
+app.command("plan")(plan_cmd.plan)
 app.command("replay")(replay_cmd.replay)
 app.command("report")(report_cmd.report)
 app.command("simulate")(simulate_cmd.simulate)
+app.command("validate")(validate_cmd.validate)
 
 
 def main() -> None:
