@@ -83,8 +83,8 @@ def _same_file(a: Path, b: Path) -> bool:
 def run_export(job: ExportJob) -> ExportOutcome:
     """Run an export job.
 
-    Warns (``UserWarning``) when the gain file holds an estimated wheelbase: only the ratio is
-    exported.
+    Warns (``UserWarning``) when the gain file holds an estimated wheelbase: the controller
+    formats get the ratio only (``native`` copies the gain file, wheelbase included).
 
     Raises:
         GainFileError: Invalid gain file.
@@ -93,7 +93,7 @@ def run_export(job: ExportJob) -> ExportOutcome:
     """
     gains = read_gains(job.gains)
     name = str(job.gains)
-    if gains.wheelbase is not None:
+    if gains.wheelbase is not None and job.fmt != "native":
         warnings.warn(
             f"{job.gains}: the gain file holds an estimated wheelbase ({gains.wheelbase:.6g} m); "
             "the export writes the wheel diameter ratio only, not the wheelbase",

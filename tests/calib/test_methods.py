@@ -1,0 +1,141 @@
+"""The method seam: mrac and lsq results, their verdicts, the recommendation, pooling."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from calib.errors import ExitCode
+from calib.estimate import estimate_gains
+from calib.loading import load_run
+from calib.methods import (
+    MethodResult,
+    MethodUnsupportedError,
+    PoolingUnavailableError,
+    lsq_verdict,
+    recommend,
+    run_method,
+    run_methods,
+    supported_methods,
+)
+from calib.robot_config import resolve_robot
+from calib.sources import sonar_series
+from formats.run import SonarChannel
+
+TRUE_RATIO = 1.004  # the conftest's wall runs
+
+
+@pytest.fixture(scope="module")
+def wall(wall_log):
+    robot, _ = resolve_robot(wall_log, None)
+    return load_run(wall_log, robot), robot
+
+
+def _result(method: str, sigma: float, converged: bool = True) -> MethodResult:
+    return MethodResult(
+        method=method, c_left=1.0, c_right=1.004, ci95=(1.004 - 2 * sigma, 1.004 + 2 * sigma),
+        sigma=sigma, crlb=1e-5, converged=converged, reason="" if converged else "x",
+        failed_test=None if converged else "distance", n_measurements=20, n_outliers=0,
+        distance_m=8.0, duration_s=20.0,
+    )  # fmt: skip
+
+
+def test_mrac_is_the_replayed_estimate_with_its_half_width_as_sigma(wall):
+    run, robot = wall
+    r = run_method("mrac", [run], robot)
+    e = estimate_gains(run, robot)
+    assert (r.method, r.c_right, r.ci95, r.converged) == ("mrac", e.c_right, e.ci95, True)
+    assert r.sigma == pytest.approx((e.ci95[1] - e.ci95[0]) / 2 / 1.959964, rel=1e-6)
+    assert r.wheelbase is None
+
+
+def test_the_bound_is_a_lower_bound_and_lsq_reaches_it(wall):
+    """Cramér-Rao: no unbiased estimator beats it; the ML fit with all inliers attains it."""
+    run, robot = wall
+    mrac, lsq = run_methods(("mrac", "lsq"), [run], robot)
+    assert mrac.crlb == lsq.crlb > 0
+    assert mrac.sigma_over_crlb > 1.5
+    assert lsq.sigma_over_crlb == pytest.approx(1.0, abs=0.05)
+    assert lsq.converged, lsq.reason
+    assert abs(lsq.ratio - TRUE_RATIO) < 4 * lsq.sigma
+    assert abs(mrac.ratio - TRUE_RATIO) < 4 * mrac.sigma
+
+
+def test_several_runs_are_refused_by_mrac_and_need_the_pooled_estimator_for_lsq(wall):
+    run, robot = wall
+    with pytest.raises(MethodUnsupportedError, match="--method lsq") as err:
+        run_method("mrac", [run, run], robot)
+    assert err.value.exit_code == ExitCode.USAGE
+    with pytest.raises(PoolingUnavailableError, match="pooled"):
+        run_method("lsq", [run, run], [robot, robot])
+    with pytest.raises(MethodUnsupportedError, match="unknown method"):
+        run_method("kalman", [run], robot)
+
+
+def test_supported_methods_need_the_sonars(wall):
+    run, robot = wall
+    assert supported_methods(run, robot, sonar_series(run, robot)) == ("mrac", "lsq")
+    empty = SonarChannel(np.zeros(0, np.int64), np.zeros(0))
+    bare = replace(run, sonar_front=empty, sonar_rear=empty)
+    assert supported_methods(bare, robot, None) == ()
+
+
+def test_lsq_verdicts_name_the_first_failed_test(wall):
+    run, robot = wall
+    est = run_method("lsq", [run], robot).lsq
+    assert est is not None
+    assert lsq_verdict(est, 8.0) == (None, "")
+    assert lsq_verdict(est, 1.5)[0] == "distance"
+    few = replace(est, n_theta=5)
+    assert lsq_verdict(few, 8.0)[0] == "measurements"
+    flagged = np.ones_like(est.theta_outliers)
+    assert lsq_verdict(replace(est, theta_outliers=flagged, distance_outliers=flagged), 8.0)[
+        0
+    ] == ("outlier_share")
+    assert lsq_verdict(replace(est, sigma=math.inf), 8.0)[0] == "ratio_determined"
+    assert lsq_verdict(replace(est, sigma_theta=1e-12), 8.0)[0] == "noise"
+    wide = replace(est, ci95=(est.ratio - 0.003, est.ratio + 0.003))
+    name, reason = lsq_verdict(wide, 8.0)
+    assert name == "interval_width"
+    assert reason.startswith("interval too wide")
+
+
+def test_a_short_run_is_not_converged_with_lsq(short_log):
+    robot, _ = resolve_robot(short_log, None)
+    r = run_method("lsq", [load_run(short_log, robot)], robot)
+    assert not r.converged
+    assert r.failed_test in {"measurements", "distance"}
+
+
+def test_too_few_sonar_measurements_is_a_verdict_not_an_error(wall):
+    run, robot = wall
+    few = SonarChannel(run.sonar_front.time_ns[:6], run.sonar_front.range_m[:6])
+    rear = SonarChannel(run.sonar_rear.time_ns[:6], run.sonar_rear.range_m[:6])
+    r = run_method("lsq", [replace(run, sonar_front=few, sonar_rear=rear)], robot)
+    assert (r.converged, r.failed_test) == (False, "measurements")
+    assert r.reason.startswith("too few measurements")
+
+
+def test_recommend_the_smallest_sigma_among_the_converged():
+    best, why = recommend([_result("mrac", 2e-4), _result("lsq", 2e-5)])
+    assert best is not None
+    assert best.method == "lsq"
+    assert "smallest sigma" in why
+    best, why = recommend([_result("mrac", 2e-4), _result("lsq", 2e-5, converged=False)])
+    assert best is not None
+    assert best.method == "mrac"
+    assert "only" in why
+    assert recommend([_result("mrac", 2e-4, False), _result("lsq", 2e-5, False)])[0] is None
+
+
+def test_a_tie_goes_to_the_papers_mrac():
+    best, why = recommend([_result("mrac", 1.04e-4), _result("lsq", 1.0e-4)])
+    assert best is not None
+    assert best.method == "mrac"
+    assert "paper" in why
+    best, _ = recommend([_result("mrac", 1.06e-4), _result("lsq", 1.0e-4)])
+    assert best is not None
+    assert best.method == "lsq"

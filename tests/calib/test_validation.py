@@ -1,0 +1,154 @@
+"""Held-out validation: factor intervals in closed form, simulated runs against their truth.
+
+The simulated runs (conftest: 8 m fixed-gain wall runs, true ratio 1.004) know the true
+heading; the expected dead-reckoning errors below come from it and the raw encoder counts,
+not from :mod:`calib.validation`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from calib.cli.main import app
+from calib.errors import ExitCode
+from calib.validation import factor_interval
+from formats.gains import read_gains, write_gains
+from replay.scenarios import wall_config
+from tests.calib.conftest import simulate_wall, write_log
+
+runner = CliRunner()
+TRUE_RATIO = 1.004
+
+
+@pytest.fixture(scope="module")
+def held_out(tmp_path_factory):
+    """A held-out run (seed 23) and its simulation result."""
+    result = simulate_wall(TRUE_RATIO, seed=23)
+    return write_log(result, tmp_path_factory.mktemp("held"), "held.csv"), result
+
+
+@pytest.fixture(scope="module", params=["mrac", "lsq"])
+def gains(request, wall_log, tmp_path_factory):
+    """A gain file estimated from another run (the conftest's seed 11)."""
+    out = tmp_path_factory.mktemp("gains") / f"{request.param}.yaml"
+    done = runner.invoke(
+        app, ["estimate", str(wall_log), "--method", request.param, "-o", str(out)]
+    )
+    assert done.exit_code == ExitCode.OK, done.output
+    return out
+
+
+def _expected_heading_error_per_metre(result, ratio: float) -> float:
+    """Slope of (dead-reckoned minus true) heading over encoder centre travel (rad/m).
+
+    From the simulator's truth: the true heading and the raw counts, with the diameters split
+    about the nominal mean as ``2 / (1 + q)`` and ``2 q / (1 + q)``.
+    """
+    cfg = wall_config(TRUE_RATIO)
+    d, b, cpr = cfg.nominal.wheel_diameter, cfg.nominal.wheelbase, cfg.drive.counts_per_rev
+    s = (result.counts - result.counts[0]) * (math.pi * d / cpr)
+    s_left, s_right = s[:, 0] * 2 / (1 + ratio), s[:, 1] * 2 * ratio / (1 + ratio)
+    error = (s_right - s_left) / b - (result.pose[:, 2] - result.pose[0, 2])
+    travel = 0.5 * (s_left + s_right)
+    return float(np.polyfit(travel, error, 1)[0])
+
+
+def test_factor_interval_closed_forms():
+    z = 1.959964
+    assert factor_interval(1.0, 0.1, 0.0) == pytest.approx((10.0, 10.0))
+    # nominal x = 1 +- 0.1 z, calibrated = x - 0.9: |x| / |x - 0.9| over that range, which
+    # holds x = 0.9 (a calibrated error of 0): unbounded above, least at the upper end
+    low, high = factor_interval(1.0, 0.1, 0.1)
+    assert low == pytest.approx((1 + 0.1 * z) / (0.1 + 0.1 * z))
+    assert high == math.inf
+    assert factor_interval(0.05, -0.01, 0.1)[0] == 0.0  # the nominal error may be 0
+    # worse: the calibrated error is twice the nominal; x / (x + 0.06), monotone
+    low, high = factor_interval(0.06, 0.12, 0.001)
+    assert low == pytest.approx((0.06 - 0.001 * z) / (0.12 - 0.001 * z))
+    assert high == pytest.approx((0.06 + 0.001 * z) / (0.12 + 0.001 * z))
+    assert high < 1.0
+    # signs do not matter, only magnitudes
+    assert factor_interval(-0.06, -0.12, 0.001) == pytest.approx((low, high))
+
+
+def test_calibrated_gains_improve_a_held_out_run(gains, held_out):
+    log, result = held_out
+    done = runner.invoke(app, ["validate", str(gains), str(log), "--json"])
+    assert done.exit_code == ExitCode.OK, done.output
+    doc = json.loads(done.stdout)
+    assert doc["kind"] == "wall"
+    assert doc["worse"] is False
+    assert doc["improvement"] > 5
+    assert doc["improvement_ci95"][0] > 5
+    heading, lateral = doc["comparisons"]
+    assert (heading["quantity"], lateral["quantity"]) == ("final_heading", "lateral_drift")
+    assert lateral["factor"] > 5
+    expected = _expected_heading_error_per_metre(result, 1.0) * doc["span_m"]
+    assert expected == pytest.approx(-0.060, abs=0.004)  # 2 delta / b x 7.8 m
+    assert abs(heading["nominal"] - expected) < 4 * heading["sigma"]
+    ratio = read_gains(gains).ratio
+    expected_cal = _expected_heading_error_per_metre(result, ratio) * doc["span_m"]
+    assert abs(heading["calibrated"] - expected_cal) < 4 * heading["sigma"]
+
+
+def test_wrong_gains_make_the_held_out_run_worse_and_exit_4(wall_log, held_out, tmp_path):
+    log, result = held_out
+    good = tmp_path / "good.yaml"
+    assert runner.invoke(app, ["estimate", str(wall_log), "-o", str(good)]).exit_code == 0
+    wrong = tmp_path / "wrong.yaml"
+    write_gains(wrong, replace(read_gains(good), c_right=0.996, ci95=(0.9955, 0.9965)))
+    done = runner.invoke(app, ["validate", str(wrong), str(log), "--json"])
+    assert done.exit_code == ExitCode.NOT_CONVERGED, done.output
+    doc = json.loads(done.stdout)
+    assert doc["worse"] is True
+    heading = doc["comparisons"][0]
+    expected = _expected_heading_error_per_metre(result, 0.996) * doc["span_m"]
+    assert expected == pytest.approx(-0.120, abs=0.008)  # twice the nominal drift
+    assert abs(heading["calibrated"] - expected) < 4 * heading["sigma"]
+    assert doc["improvement"] == pytest.approx(0.5, abs=0.05)
+    assert doc["improvement_ci95"][1] < 1
+    assert done.stderr.startswith(f"calib: worse: {log}: the calibration makes")
+    assert done.stderr.count("\n") == 1
+    text = runner.invoke(app, ["validate", str(wrong), str(log)])
+    assert "verdict: the calibration makes the held-out run worse" in text.stdout
+
+
+def test_the_gain_files_own_log_is_no_held_out_run(gains, wall_log):
+    done = runner.invoke(app, ["validate", str(gains), str(wall_log)])
+    assert done.exit_code == ExitCode.OK, done.output
+    assert "estimated from this very log" in done.stderr
+    assert "verdict: the calibration improves the held-out run" in done.stdout
+
+
+def test_an_estimated_wheelbase_is_used(gains, held_out, tmp_path):
+    """A wheelbase 10 % off in the gain file: heading drifts scale, errors differ."""
+    log, _ = held_out
+    with_b = tmp_path / "b.yaml"
+    write_gains(with_b, replace(read_gains(gains), wheelbase=0.52))
+    doc = json.loads(runner.invoke(app, ["validate", str(with_b), str(log), "--json"]).stdout)
+    assert doc["wheelbase_estimated"] is True
+    assert doc["wheelbase"] == 0.52
+    plain = json.loads(runner.invoke(app, ["validate", str(gains), str(log), "--json"]).stdout)
+    assert doc["comparisons"][0]["calibrated"] == pytest.approx(
+        plain["comparisons"][0]["calibrated"], abs=1e-12
+    )  # the nominal wheelbase: the same dead reckoning
+    write_gains(with_b, replace(read_gains(gains), wheelbase=0.572))
+    off = json.loads(runner.invoke(app, ["validate", str(with_b), str(log), "--json"]).stdout)
+    assert off["comparisons"][0]["calibrated"] != plain["comparisons"][0]["calibrated"]
+
+
+def test_bad_inputs_are_one_line_exit_3(gains, tmp_path):
+    bad = tmp_path / "nope.yaml"
+    bad.write_text("ratio: 1\n")
+    done = runner.invoke(app, ["validate", str(bad), str(tmp_path / "x.csv")])
+    assert done.exit_code == ExitCode.INVALID_INPUT
+    assert done.stderr.count("\n") == 1
+    done = runner.invoke(app, ["validate", str(gains), str(tmp_path / "missing.csv")])
+    assert done.exit_code == ExitCode.INVALID_INPUT
+    assert "Traceback" not in done.output
