@@ -70,7 +70,8 @@ class Estimate:
         c_left: Left gain (always 1: the law adapts the right gain).
         c_right: Right gain the law converges to.
         ci95: 95 % interval of ``c_right`` (NaN when it cannot be computed).
-        method: ``mrac-replay-<law>``.
+        method: ``mrac`` (the law is in ``mrac``; gain files before 0.2 said
+            ``mrac-replay-<law>``).
         converged: Verdict.
         reason: Why not converged (empty when converged).
         failed_test: Which verdict test failed (``distance``, ``valid_orientations``,
@@ -351,7 +352,7 @@ def estimate_gains(
         c_left=1.0,
         c_right=c_right,
         ci95=ci,
-        method=f"mrac-replay-{config.law.value}",
+        method="mrac",
         converged=failed is None,
         reason=reason,
         failed_test=failed,

@@ -179,6 +179,11 @@ def _has_sonar(run: RunLog) -> bool:
     return bool(run.sonar_front.time_ns.size and run.sonar_rear.time_ns.size)
 
 
+_SENSORS = {"mrac": frozenset({"sonar"}), "lsq": frozenset({"sonar"})}
+"""Heading sources each method takes (``lsq``: today's backend; the pooled estimator takes
+every sensor of :mod:`calib.sources`)."""
+
+
 def supported_methods(run: RunLog, robot: Robot, series: AbsoluteSeries | None) -> tuple[str, ...]:
     """The methods that can estimate from ``run`` (in :data:`METHODS` order).
 
@@ -186,13 +191,15 @@ def supported_methods(run: RunLog, robot: Robot, series: AbsoluteSeries | None) 
         run: The run.
         robot: Its robot description.
         series: Its absolute measurements (:func:`calib.sources.absolute_measurements`),
-            None when it gave none (the estimators then give the verdict).
+            None when it gave none (then every method that takes the sonars, when the run
+            has sonar readings: the estimators give the verdict).
 
     ``mrac`` needs the two side sonars as the heading source; ``lsq`` (today's backend) too.
     """
     del robot  # the heading source is already chosen in ``series``
-    sonar = _has_sonar(run) and (series is None or series.sensor == "sonar")
-    return ("mrac", "lsq") if sonar else ()
+    if series is None:
+        return tuple(m for m in METHODS if "sonar" in _SENSORS[m]) if _has_sonar(run) else ()
+    return tuple(m for m in METHODS if series.sensor in _SENSORS[m])
 
 
 def lsq_verdict(

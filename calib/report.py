@@ -186,7 +186,8 @@ def build_report(run: RunLog, robot: Robot, gains: GainFile | None = None) -> Re
             f"(95 % interval {estimate.ci95[0]:.6f} .. {estimate.ci95[1]:.6f})"
         ),
         (
-            f"method {estimate.method}: gamma {estimate.mrac.gamma:g}, "
+            f"method {estimate.method}: {estimate.mrac.law.value} law, gamma "
+            f"{estimate.mrac.gamma:g}, "
             f"gamma_p {estimate.mrac.effective_gamma_p:g}, u1 {estimate.mrac.u1.value}"
         ),
         f"verdict: {'converged' if estimate.converged else 'NOT converged: ' + estimate.reason}",

@@ -87,6 +87,11 @@ def estimate(
             f"{len(logs)} logs: only --method lsq pools several logs into one estimate",
             param_hint="LOGS",
         )
+    if method is Method.LSQ and (adaptation is not None or gamma is not None):
+        raise typer.BadParameter(
+            "--adaptation and --gamma set the MRAC's law; not with --method lsq",
+            param_hint="--method",
+        )
     log = logs[0]
     with log_command(log, quiet, verbose, "estimate") as progress:
         job = run_estimate(
@@ -138,7 +143,10 @@ def _method_line(r: MethodResult) -> str:
             f"{e.mrac.effective_gamma_p:g}, u1 {e.mrac.u1.value}), {e.n_steps} adaptation "
             f"steps from {e.n_measurements} orientations ({e.n_discarded} discarded)"
         )
-    noise = ", ".join(f"{k} {v:.2g}" for k, v in r.noise)
+    noise = ", ".join(
+        f"{name.rsplit('_', 1)[0]} {value:.2g} {name.rsplit('_', 1)[-1]}"
+        for name, value in r.noise
+    )
     runs = f" over {r.n_runs} runs" if r.n_runs > 1 else ""
     return (
         f"method: lsq (maximum likelihood{runs}, {', '.join(r.sensors)}), {r.n_measurements} "

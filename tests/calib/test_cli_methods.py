@@ -160,3 +160,11 @@ def test_a_gain_file_wheelbase_must_be_positive(tmp_path):
     result = runner.invoke(app, ["export", str(path)])
     assert result.exit_code == ExitCode.INVALID_INPUT
     assert "wheelbase must be positive" in result.stderr
+
+
+@pytest.mark.parametrize("option", [["--gamma", "0.5"], ["--adaptation", "integral"]])
+def test_mrac_options_are_refused_with_lsq(wall_log, option):
+    result = runner.invoke(app, ["estimate", str(wall_log), "--method", "lsq", *option])
+    assert result.exit_code == ExitCode.USAGE
+    assert "not with --method lsq" in result.stderr
+    assert result.stderr.count("\n") == 1
