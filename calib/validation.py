@@ -25,6 +25,7 @@ Each is compared with the run's absolute measurements
 - Final position (``pose`` kind with positions). The position residual ``rho_k = p_k -
   R(a) P_k`` (measured minus dead-reckoned, turned by ``a``) is constant for a perfect dead
   reckoning; the error is the distance between the means of its last and first tenths (m).
+  Its uncertainty adds that of ``a``, which turns the dead-reckoned path.
 
 Uncertainty. The noise of each kind of measurement is estimated from the fit's residuals
 (``s^2 = SSR / (n - p)``; positions: half the variance of consecutive differences). For the
@@ -209,15 +210,16 @@ def _fit(design: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, flo
 
 def _heading(
     series: AbsoluteSeries, tr: _Track, t: FloatArray
-) -> tuple[float, float, float, float]:
-    """``(error, sigma, a, noise)`` of the final heading (rad)."""
+) -> tuple[float, float, float, float, float]:
+    """``(error, sigma, a, sigma_a, noise)`` of the final heading (rad)."""
     dc = tr.travel - tr.travel[0]
     cols = [np.ones_like(dc), dc]
     if series.kind == "gyro":
         cols.append(t - t[0])
     coef, cov, s = _fit(np.column_stack(cols), series.heading - tr.heading)
     span = float(dc[-1])
-    return -float(coef[1]) * span, math.sqrt(float(cov[1, 1])) * abs(span), float(coef[0]), s
+    sigma = math.sqrt(float(cov[1, 1])) * abs(span)
+    return -float(coef[1]) * span, sigma, float(coef[0]), math.sqrt(float(cov[0, 0])), s
 
 
 def _lateral(
@@ -232,8 +234,14 @@ def _lateral(
     return series.side * float(coef[2]) * span2, math.sqrt(float(cov[2, 2])) * span2, s
 
 
-def _position(position: FloatArray, tr: _Track, a: float) -> tuple[float, float, float]:
-    """``(error, sigma, noise)`` of the final position (m)."""
+def _position(
+    position: FloatArray, tr: _Track, a: float, sigma_a: float
+) -> tuple[float, float, float]:
+    """``(error, sigma, noise)`` of the final position (m).
+
+    ``sigma`` combines the position noise of the two window means and the uncertainty
+    ``sigma_a`` (rad) of the initial heading, which turns the dead-reckoned path.
+    """
     c, s_ = math.cos(a), math.sin(a)
     turned = np.column_stack(
         [c * tr.xy[:, 0] - s_ * tr.xy[:, 1], s_ * tr.xy[:, 0] + c * tr.xy[:, 1]]
@@ -242,7 +250,8 @@ def _position(position: FloatArray, tr: _Track, a: float) -> tuple[float, float,
     n = max(1, rho.shape[0] // 10)
     gap = rho[-n:].mean(axis=0) - rho[:n].mean(axis=0)
     noise = math.sqrt(0.5 * float(np.mean(np.sum(np.diff(rho, axis=0) ** 2, axis=1)) / 2.0))
-    return float(np.hypot(*gap)), noise * math.sqrt(2.0 / n), noise
+    moved = float(np.hypot(*(turned[-n:].mean(axis=0) - turned[:n].mean(axis=0))))
+    return float(np.hypot(*gap)), math.hypot(noise * math.sqrt(2.0 / n), sigma_a * moved), noise
 
 
 def validate(gains: GainFile, run: RunLog, robot: Robot) -> Validation:
@@ -268,8 +277,8 @@ def validate(gains: GainFile, run: RunLog, robot: Robot) -> Validation:
     wheelbase = gains.wheelbase if gains.wheelbase is not None else robot.wheelbase
     nominal = _track(run, robot, t, 1.0, robot.wheelbase)
     calibrated = _track(run, robot, t, gains.ratio, wheelbase)
-    hn, hs, an, noise_h = _heading(series, nominal, t)
-    hc, _, ac, _ = _heading(series, calibrated, t)
+    hn, hs, an, sa, noise_h = _heading(series, nominal, t)
+    hc, _, ac, _, _ = _heading(series, calibrated, t)
     comparisons = [
         Comparison("final_heading", "rad", hn, hc, hs, _ratio(hn, hc), factor_interval(hn, hc, hs))
     ]
@@ -284,8 +293,8 @@ def validate(gains: GainFile, run: RunLog, robot: Robot) -> Validation:
         )
         noise.append(("lateral_m", noise_l))
     if series.kind == "pose" and series.position is not None:
-        pn, ps, noise_p = _position(series.position, nominal, an)
-        pc, _, _ = _position(series.position, calibrated, ac)
+        pn, ps, noise_p = _position(series.position, nominal, an, sa)
+        pc, _, _ = _position(series.position, calibrated, ac, sa)
         low = max(pn - _Z95 * ps, 0.0) / (pc + _Z95 * ps)
         high = (pn + _Z95 * ps) / (pc - _Z95 * ps) if pc > _Z95 * ps else math.inf
         comparisons.append(

@@ -15,9 +15,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from calib import validation
 from calib.cli.main import app
 from calib.errors import ExitCode
+from calib.loading import load_run
+from calib.robot_config import resolve_robot
 from calib.validation import factor_interval
+from formats.absolute import AbsoluteSeries
 from formats.gains import read_gains, write_gains
 from replay.scenarios import wall_config
 from tests.calib.conftest import simulate_wall, write_log
@@ -152,3 +156,56 @@ def test_bad_inputs_are_one_line_exit_3(gains, tmp_path):
     done = runner.invoke(app, ["validate", str(gains), str(tmp_path / "missing.csv")])
     assert done.exit_code == ExitCode.INVALID_INPUT
     assert "Traceback" not in done.output
+
+
+def _pose_series(log, result, seed: int = 3):
+    """A pose reference (kind ``pose``) from the simulator's truth with 1 cm, 5 mrad noise.
+
+    Returns the run, its robot and the series at every 50th encoder sample.
+    """
+
+    robot, _ = resolve_robot(log, None)
+    run = load_run(log, robot)
+    rows = np.arange(0, run.time_ns.size, 50)
+    rng = np.random.default_rng(seed)
+    truth = result.pose[rows]
+    series = AbsoluteSeries(
+        kind="pose",
+        sensor="pose",
+        source="/truth",
+        time_ns=run.time_ns[rows],
+        heading=truth[:, 2] + rng.normal(0, 5e-3, rows.size),
+        heading_sigma=np.full(rows.size, 5e-3),
+        position=truth[:, :2] + rng.normal(0, 0.01, (rows.size, 2)),
+        position_sigma=np.full(rows.size, 0.01),
+    )
+    return run, robot, series, rows
+
+
+def test_a_pose_reference_checks_the_final_position(gains, held_out, monkeypatch):
+    """Expected: the truth's own position residual about the dead reckoning (no noise)."""
+    log, result = held_out
+    run, robot, series, rows = _pose_series(log, result)
+    monkeypatch.setattr(validation, "absolute_measurements", lambda run, robot: series)
+    checked = validation.validate(read_gains(gains), run, robot)
+    assert checked.kind == "pose"
+    heading, position = checked.comparisons
+    assert position.quantity == "final_position"
+    cfg = wall_config(TRUE_RATIO)
+    d, b, cpr = cfg.nominal.wheel_diameter, cfg.nominal.wheelbase, cfg.drive.counts_per_rev
+    s = (result.counts - result.counts[0]) * (math.pi * d / cpr)
+    centre, turn = 0.5 * np.diff(s.sum(axis=1)), np.diff(s[:, 1] - s[:, 0]) / b
+    mid = np.concatenate([[0.0], np.cumsum(turn)])
+    mid = 0.5 * (mid[1:] + mid[:-1]) + result.pose[0, 2]
+    dr = np.column_stack(
+        [np.concatenate([[0.0], np.cumsum(centre * np.cos(mid))]),
+         np.concatenate([[0.0], np.cumsum(centre * np.sin(mid))])]
+    )  # fmt: skip
+    residual = result.pose[rows, :2] - dr[rows]
+    n = rows.size // 10
+    expected = float(np.hypot(*(residual[-n:].mean(axis=0) - residual[:n].mean(axis=0))))
+    assert expected == pytest.approx(0.23, abs=0.02)  # the wall run's lateral drift
+    assert abs(position.nominal - expected) < 4 * position.sigma
+    assert position.factor > 5
+    assert not checked.worse
+    assert heading.factor > 5
