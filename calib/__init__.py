@@ -33,6 +33,7 @@ from calib.lsq_runs import (
     LsqResult,
     estimate_lsq_runs,
 )
+from calib.methods import MethodResult, recommend, run_method, run_methods, supported_methods
 from calib.planning import (
     LengthPlan,
     PlanningError,
@@ -54,6 +55,7 @@ from calib.simulation import (
     simulate_scenario,
     write_simulated_log,
 )
+from calib.validation import Validation, run_validation, validate
 from calib.variants import Variant, grid, parse_variant, robot_for
 
 __version__ = "0.1.0"
@@ -81,6 +83,7 @@ __all__ = [
     "LengthPlan",
     "LsqEstimate",
     "LsqResult",
+    "MethodResult",
     "NotConvergedError",
     "OrientationNoise",
     "PlanNoise",
@@ -91,6 +94,7 @@ __all__ = [
     "RunSummary",
     "SimulationReport",
     "TurnPlan",
+    "Validation",
     "Variant",
     "VariantMetrics",
     "VariantReplay",
@@ -120,6 +124,7 @@ __all__ = [
     "plan_turns",
     "ratio_crlb",
     "ratio_crlb_for",
+    "recommend",
     "replay_variants",
     "resolve_robot",
     "robot_for",
@@ -128,9 +133,14 @@ __all__ = [
     "run_estimate",
     "run_export",
     "run_log_from_sim",
+    "run_method",
+    "run_methods",
+    "run_validation",
     "sim_config",
     "simulate_scenario",
+    "supported_methods",
     "turns_bounds",
+    "validate",
     "wall_run_data",
     "write_simulated_log",
 ]

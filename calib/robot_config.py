@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+from calib.errors import CalibError, ExitCode
 from formats.robot import (
     AdaptationParams,
     CrossCouplingParams,
@@ -21,6 +22,7 @@ from replay.simulator import NominalRobot, SimConfig
 from replay.sonar import SonarFilterConfig
 
 __all__ = [
+    "HeadingTopicError",
     "coupling_config",
     "drive_config",
     "filter_config",
@@ -30,7 +32,14 @@ __all__ = [
     "resolve_robot",
     "robot_from_sim",
     "sim_config",
+    "with_heading",
 ]
+
+
+class HeadingTopicError(CalibError, ValueError):
+    """An empty ``--heading`` topic name."""
+
+    exit_code = ExitCode.USAGE
 
 
 def drive_config(robot: Robot) -> DriveConfig:
@@ -157,7 +166,30 @@ def find_robot_file(log: Path) -> Path | None:
     return None
 
 
-def resolve_robot(log: Path, robot_file: Path | None) -> tuple[Robot, Path | None]:
-    """Load the given robot file, or the one found beside the log, or the defaults."""
+def with_heading(robot: Robot, topic: str | None) -> Robot:
+    """``robot`` with ``heading.topic`` set to ``topic`` (None keeps the robot file's).
+
+    Raises:
+        HeadingTopicError: An empty topic name.
+    """
+    if topic is None:
+        return robot
+    if not topic.strip():
+        raise HeadingTopicError("--heading: the topic name is empty")
+    return replace(robot, heading=replace(robot.heading, topic=topic.strip()))
+
+
+def resolve_robot(
+    log: Path, robot_file: Path | None, *, heading: str | None = None
+) -> tuple[Robot, Path | None]:
+    """Load the given robot file, or the one found beside the log, or the defaults.
+
+    Args:
+        log: The log the robot drove.
+        robot_file: Robot file given on the command line, or None to look beside the log.
+        heading: Heading reference topic overriding the robot file's ``heading.topic``
+            (``--heading``); None keeps it.
+    """
     path = robot_file if robot_file is not None else find_robot_file(log)
-    return (load_robot(path) if path is not None else Robot()), path
+    robot = load_robot(path) if path is not None else Robot()
+    return with_heading(robot, heading), path
