@@ -5,17 +5,15 @@ Every command that estimates (``calib estimate``, its JSON and gain file) sees o
 
 - ``mrac``: the paper's method, the exact MRAC replayed over one run
   (:func:`calib.estimate.estimate_gains`); its verdicts are :mod:`calib.estimate`'s.
-- ``lsq``: the maximum-likelihood estimate of :mod:`calib.lsq` from everything a run holds;
-  its verdicts are :func:`lsq_verdict`'s (same names as the MRAC's where they mean the same).
+- ``lsq``: the maximum-likelihood estimate of :func:`calib.lsq_runs.estimate_lsq_runs` from
+  everything the runs hold (encoders and the absolute measurements of each run's heading
+  source, :func:`calib.sources.absolute_measurements`), several runs pooled; its verdicts are
+  :func:`lsq_verdict`'s (same names as the MRAC's where they mean the same).
 
 Both report ``crlb``: the Cramér-Rao standard deviation of the ratio for this log, its
-geometry and its measured noise (:func:`calib.crlb.ratio_crlb`, as computed by the ``lsq``
-estimate of the same log), and ``sigma_over_crlb``: the estimate's standard deviation over it
-(for ``mrac`` the 95 % half-width over 1.96).
-
-Backend today: ``lsq`` is :func:`calib.lsq.estimate_lsq` on the sonar wall data of one run;
-pooling several runs raises :class:`PoolingUnavailableError` in :func:`_lsq_backend` (the one
-place to switch to the pooled estimator).
+geometry and its measured noise (as computed by the ``lsq`` estimate of the same log), and
+``sigma_over_crlb``: the estimate's standard deviation over it (for ``mrac`` the 95 %
+half-width over 1.96).
 """
 
 from __future__ import annotations
@@ -29,7 +27,9 @@ import numpy as np
 
 from calib.errors import CalibError, ExitCode
 from calib.estimate import Estimate, EstimateLimits, estimate_gains
-from calib.lsq import LsqEstimate, estimate_lsq, wall_run_data
+from calib.lsq_model import run_data
+from calib.lsq_runs import WHEELBASE_REFUSED, LsqResult, estimate_lsq_runs
+from calib.sources import absolute_measurements
 from formats.absolute import AbsoluteSeries
 from formats.robot import Robot
 from formats.run import RunLog
@@ -39,7 +39,6 @@ __all__ = [
     "LsqLimits",
     "MethodResult",
     "MethodUnsupportedError",
-    "PoolingUnavailableError",
     "lsq_verdict",
     "recommend",
     "run_method",
@@ -58,10 +57,6 @@ class MethodUnsupportedError(CalibError, ValueError):
     """The method cannot estimate from these runs (an unknown name, mrac with several logs)."""
 
     exit_code = ExitCode.USAGE
-
-
-class PoolingUnavailableError(CalibError, NotImplementedError):
-    """Pooling several runs into one estimate needs the pooled least-squares estimator."""
 
 
 @dataclass(frozen=True)
@@ -141,7 +136,7 @@ class MethodResult:
     refused: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     mrac: Estimate | None = None
-    lsq: LsqEstimate | None = None
+    lsq: LsqResult | None = None
 
     @property
     def ratio(self) -> float:
@@ -179,9 +174,11 @@ def _has_sonar(run: RunLog) -> bool:
     return bool(run.sonar_front.time_ns.size and run.sonar_rear.time_ns.size)
 
 
-_SENSORS = {"mrac": frozenset({"sonar"}), "lsq": frozenset({"sonar"})}
-"""Heading sources each method takes (``lsq``: today's backend; the pooled estimator takes
-every sensor of :mod:`calib.sources`)."""
+_SENSORS = {
+    "mrac": frozenset({"sonar"}),
+    "lsq": frozenset({"sonar", "laser", "imu", "pose", "odometry"}),
+}
+"""Heading sources each method takes."""
 
 
 def supported_methods(run: RunLog, robot: Robot, series: AbsoluteSeries | None) -> tuple[str, ...]:
@@ -194,7 +191,7 @@ def supported_methods(run: RunLog, robot: Robot, series: AbsoluteSeries | None) 
             None when it gave none (then every method that takes the sonars, when the run
             has sonar readings: the estimators give the verdict).
 
-    ``mrac`` needs the two side sonars as the heading source; ``lsq`` (today's backend) too.
+    ``mrac`` needs the two side sonars as the heading source; ``lsq`` takes every source.
     """
     del robot  # the heading source is already chosen in ``series``
     if series is None:
@@ -202,8 +199,14 @@ def supported_methods(run: RunLog, robot: Robot, series: AbsoluteSeries | None) 
     return tuple(m for m in METHODS if series.sensor in _SENSORS[m])
 
 
+def _heading_noise(est: LsqResult) -> float:
+    """Smallest heading noise of the fit (rad): the groups that are not distances."""
+    values = [v for k, v in est.noise.items() if not k.endswith(("lateral", "position"))]
+    return min(values) if values else math.nan
+
+
 def lsq_verdict(
-    est: LsqEstimate, distance: float, lim: LsqLimits | None = None
+    est: LsqResult, distance: float, lim: LsqLimits | None = None
 ) -> tuple[str | None, str]:
     """The first least-squares verdict test that fails, ``(name, reason)``, or ``(None, "")``.
 
@@ -211,16 +214,20 @@ def lsq_verdict(
     ``noise``, ``interval_width``.
     """
     lim = lim or LsqLimits()
-    n = est.n_theta
-    total = est.theta_outliers.size + est.distance_outliers.size
+    n = est.n_measurements - est.n_outliers
+    total = est.n_measurements
     width = est.ci95[1] - est.ci95[0]
     bound = lim.interval_bound(est.ratio) if math.isfinite(est.ratio) else math.nan
-    crlb = est.crlb.ratio_sigma
+    crlb = est.crlb
+    why = next((m for m in est.refused if "ratio" in m), "no travel between them?")
     tests: tuple[tuple[str, bool, str], ...] = (
         (
             "measurements",
             n < lim.min_measurements,
-            f"too few measurements: {n} inlier headings, at least {lim.min_measurements} needed",
+            (
+                f"too few measurements: {n} inlier measurements, at least "
+                f"{lim.min_measurements} needed"
+            ),
         ),
         (
             "distance",
@@ -238,15 +245,20 @@ def lsq_verdict(
         ),
         (
             "ratio_determined",
-            not (math.isfinite(est.sigma) and math.isfinite(crlb) and crlb > 0),
+            not (
+                est.ratio_determined
+                and math.isfinite(est.sigma)
+                and math.isfinite(crlb)
+                and crlb > 0
+            ),
             (
                 "ratio not determined: the measurements do not constrain the wheel diameter "
-                "ratio (no travel between them?)"
+                f"ratio ({why})"
             ),
         ),
         (
             "noise",
-            not est.sigma_theta >= lim.min_noise,
+            not _heading_noise(est) >= lim.min_noise,
             "the headings show no noise at all (constant readings): no interval can be trusted",
         ),
         (
@@ -265,23 +277,21 @@ def lsq_verdict(
     return None, ""
 
 
-def _lsq_backend(runs: Sequence[RunLog], robots: Sequence[Robot]) -> LsqEstimate:
-    """Today's least-squares backend: one sonar wall run.
+def _lsq_backend(runs: Sequence[RunLog], robots: Sequence[Robot]) -> LsqResult:
+    """The pooled least-squares estimate over the runs' heading sources.
 
     Raises:
-        PoolingUnavailableError: Several runs (the pooled estimator is not wired yet).
-        CalibError: Too few measurements (:class:`calib.crlb.WallRunDataError`).
+        CalibError: A run without a usable heading source, too few measurements, runs of
+            different robots.
     """
-    if len(runs) > 1:
-        raise PoolingUnavailableError(
-            f"pooling {len(runs)} runs into one estimate needs the pooled least-squares "
-            "estimator, which this build does not have yet; estimate one log at a time"
-        )
-    run, robot = runs[0], robots[0]
-    return estimate_lsq(wall_run_data(run, robot, mount_offset=robot.sonar.mount_offset))
+    data = [
+        run_data(run, robot, absolute_measurements(run, robot))
+        for run, robot in zip(runs, robots, strict=True)
+    ]
+    return estimate_lsq_runs(data)
 
 
-def _bound_only(runs: Sequence[RunLog], robots: Sequence[Robot]) -> LsqEstimate | CalibError:
+def _bound_only(runs: Sequence[RunLog], robots: Sequence[Robot]) -> LsqResult | CalibError:
     """The least-squares fit for ``mrac``'s Cramér-Rao bound only: it never fails the MRAC.
 
     Numerical trouble on a degenerate log (and its warnings) means no bound, not an error.
@@ -294,8 +304,20 @@ def _bound_only(runs: Sequence[RunLog], robots: Sequence[Robot]) -> LsqEstimate 
         return CalibError(f"no Cramér-Rao bound: {err}")
 
 
+def _noise_names(noise: dict[str, float]) -> tuple[tuple[str, float], ...]:
+    """``"sonar heading"`` -> ``heading_rad`` (the sensor kept when several are pooled)."""
+    sensors = {name.split(" ")[0] for name in noise}
+    out = []
+    for name, value in sorted(noise.items()):
+        sensor, _, quantity = name.partition(" ")
+        unit = "m" if quantity in ("lateral", "position") else "rad"
+        key = f"{quantity}_{unit}" if len(sensors) == 1 else f"{sensor}_{quantity}_{unit}"
+        out.append((key, value))
+    return tuple(out)
+
+
 def _lsq_result(
-    runs: Sequence[RunLog], robots: Sequence[Robot], lsq: LsqEstimate | CalibError
+    runs: Sequence[RunLog], robots: Sequence[Robot], lsq: LsqResult | CalibError
 ) -> MethodResult:
     distance = _distance(runs, robots)
     duration = float(sum(r.duration for r in runs))
@@ -306,29 +328,32 @@ def _lsq_result(
             sigma=math.nan, crlb=math.nan, converged=False,
             reason=f"too few measurements: {message}", failed_test="measurements",
             n_measurements=0, n_outliers=0, distance_m=distance, duration_s=duration,
-            n_runs=len(runs), sensors=("sonar",),
+            n_runs=len(runs),
         )  # fmt: skip
     failed, reason = lsq_verdict(lsq, distance)
-    noise = [("heading_rad", lsq.sigma_theta)]
-    if math.isfinite(lsq.sigma_distance):
-        noise.append(("lateral_m", lsq.sigma_distance))
+    # A straight run cannot tell the wheelbase: that is expected, not a remark on the ratio.
+    notes = tuple(m for m in lsq.refused if m != WHEELBASE_REFUSED)
     return MethodResult(
         method="lsq",
         c_left=1.0,
         c_right=lsq.ratio,
         ci95=lsq.ci95,
         sigma=lsq.sigma,
-        crlb=lsq.crlb.ratio_sigma,
+        crlb=lsq.crlb,
         converged=failed is None,
         reason=reason,
         failed_test=failed,
-        n_measurements=int(lsq.theta_outliers.size),
+        n_measurements=lsq.n_measurements,
         n_outliers=lsq.n_outliers,
         distance_m=distance,
         duration_s=duration,
         n_runs=len(runs),
-        noise=tuple(noise),
-        sensors=("sonar",),
+        wheelbase=lsq.wheelbase,
+        wheelbase_ci95=lsq.wheelbase_ci95,
+        noise=_noise_names(lsq.noise),
+        sensors=tuple(dict.fromkeys(lsq.sensors)),
+        refused=lsq.refused,
+        warnings=notes,
         lsq=lsq,
     )
 
@@ -336,21 +361,21 @@ def _lsq_result(
 def _mrac_result(
     run: RunLog,
     robot: Robot,
-    lsq: LsqEstimate | CalibError,
+    lsq: LsqResult | CalibError,
     law: str | None,
     gamma: float | None,
     limits: EstimateLimits | None,
 ) -> MethodResult:
     est = estimate_gains(run, robot, law=law, gamma=gamma, limits=limits)
     half = 0.5 * (est.ci95[1] - est.ci95[0])
-    bound = lsq if isinstance(lsq, LsqEstimate) else None
+    bound = lsq if isinstance(lsq, LsqResult) else None
     return MethodResult(
         method="mrac",
         c_left=est.c_left,
         c_right=est.c_right,
         ci95=est.ci95,
         sigma=half / _Z95 if math.isfinite(half) else math.nan,
-        crlb=bound.crlb.ratio_sigma if bound is not None else math.nan,
+        crlb=bound.crlb if bound is not None else math.nan,
         converged=est.converged,
         reason=est.reason,
         failed_test=est.failed_test,
@@ -387,7 +412,6 @@ def run_methods(
 
     Raises:
         MethodUnsupportedError: An unknown method, no run, or ``mrac`` with several runs.
-        PoolingUnavailableError: ``lsq`` with several runs on today's backend.
     """
     unknown = [n for n in names if n not in METHODS]
     if unknown:
@@ -404,12 +428,10 @@ def run_methods(
             f"mrac estimates one run at a time, got {len(runs)} logs; pool several logs "
             "with --method lsq"
         )
-    lsq: LsqEstimate | CalibError
+    lsq: LsqResult | CalibError
     if "lsq" in names:
         try:
             lsq = _lsq_backend(runs, robots)
-        except PoolingUnavailableError:
-            raise
         except CalibError as err:
             lsq = err
     else:

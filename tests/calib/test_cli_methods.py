@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 
 import pytest
@@ -107,12 +108,19 @@ def test_several_logs_need_lsq(wall_log, method):
     assert "Traceback" not in result.output
 
 
-def test_several_logs_with_lsq_reach_the_pooling_seam(wall_log, tmp_path):
-    """Today's single-run backend: one line naming the missing pooled estimator."""
-    result = runner.invoke(app, ["estimate", str(wall_log), str(wall_log), "--method", "lsq"])
-    assert result.exit_code == ExitCode.INVALID_INPUT
-    assert "pooled least-squares estimator" in result.stderr
-    assert result.stderr.count("\n") == 1
+def test_several_logs_with_lsq_pool_into_one_estimate(wall_log, tmp_path):
+    """Two logs, one estimate: the same run twice gives the single run's ratio with its sigma
+    shrunk by sqrt(2) (twice the Fisher information of the shared ratio)."""
+    one = runner.invoke(app, ["estimate", str(wall_log), "--method", "lsq", "--json"])
+    two = runner.invoke(
+        app, ["estimate", str(wall_log), str(wall_log), "--method", "lsq", "--json"]
+    )
+    assert one.exit_code == two.exit_code == ExitCode.OK, two.output
+    a, b = json.loads(one.stdout), json.loads(two.stdout)
+    assert b["ratio"] == pytest.approx(a["ratio"], abs=1e-9)
+    half_a = a["ci95"][1] - a["ci95"][0]
+    half_b = b["ci95"][1] - b["ci95"][0]
+    assert half_b == pytest.approx(half_a / math.sqrt(2.0), rel=0.03)
 
 
 def test_logs_of_robots_with_another_geometry_are_not_pooled(wall_log, tmp_path):

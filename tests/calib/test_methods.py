@@ -14,7 +14,6 @@ from calib.loading import load_run
 from calib.methods import (
     MethodResult,
     MethodUnsupportedError,
-    PoolingUnavailableError,
     lsq_verdict,
     recommend,
     run_method,
@@ -64,13 +63,20 @@ def test_the_bound_is_a_lower_bound_and_lsq_reaches_it(wall):
     assert abs(mrac.ratio - TRUE_RATIO) < 4 * mrac.sigma
 
 
-def test_several_runs_are_refused_by_mrac_and_need_the_pooled_estimator_for_lsq(wall):
+def test_several_runs_are_refused_by_mrac_and_pooled_by_lsq(wall):
+    """The same run twice, each with its own nuisance terms: the Fisher information of the
+    shared ratio doubles, so its sigma shrinks by sqrt(2) (the noise estimate moves by the
+    changed degrees of freedom only) and the estimate is the single run's."""
     run, robot = wall
     with pytest.raises(MethodUnsupportedError, match="--method lsq") as err:
         run_method("mrac", [run, run], robot)
     assert err.value.exit_code == ExitCode.USAGE
-    with pytest.raises(PoolingUnavailableError, match="pooled"):
-        run_method("lsq", [run, run], [robot, robot])
+    one = run_method("lsq", [run], robot)
+    two = run_method("lsq", [run, run], [robot, robot])
+    assert two.n_runs == 2
+    assert two.n_measurements == 2 * one.n_measurements
+    assert two.ratio == pytest.approx(one.ratio, abs=1e-9)
+    assert two.sigma == pytest.approx(one.sigma / math.sqrt(2.0), rel=0.02)
     with pytest.raises(MethodUnsupportedError, match="unknown method"):
         run_method("kalman", [run], robot)
 
@@ -89,14 +95,17 @@ def test_lsq_verdicts_name_the_first_failed_test(wall):
     assert est is not None
     assert lsq_verdict(est, 8.0) == (None, "")
     assert lsq_verdict(est, 1.5)[0] == "distance"
-    few = replace(est, n_theta=5)
+    few = replace(est, n_measurements=12, n_outliers=4)
     assert lsq_verdict(few, 8.0)[0] == "measurements"
-    flagged = np.ones_like(est.theta_outliers)
-    assert lsq_verdict(replace(est, theta_outliers=flagged, distance_outliers=flagged), 8.0)[
-        0
-    ] == ("outlier_share")
+    flagged = replace(est, n_outliers=est.n_measurements * 6 // 10)
+    assert lsq_verdict(flagged, 8.0)[0] == "outlier_share"
     assert lsq_verdict(replace(est, sigma=math.inf), 8.0)[0] == "ratio_determined"
-    assert lsq_verdict(replace(est, sigma_theta=1e-12), 8.0)[0] == "noise"
+    undetermined = replace(est, ratio_determined=False, refused=("no x: the ratio is not y",))
+    name, reason = lsq_verdict(undetermined, 8.0)
+    assert name == "ratio_determined"
+    assert "no x: the ratio is not y" in reason
+    quiet = {k: (1e-12 if k.endswith("heading") else v) for k, v in est.noise.items()}
+    assert lsq_verdict(replace(est, noise=quiet), 8.0)[0] == "noise"
     wide = replace(est, ci95=(est.ratio - 0.003, est.ratio + 0.003))
     name, reason = lsq_verdict(wide, 8.0)
     assert name == "interval_width"
