@@ -44,8 +44,9 @@ class EstimateJob:
         progress: Called with (messages read, total) while reading a ROS or MCAP log.
         checks: Run the plausibility checks (:mod:`calib.checks`) before estimating.
         strict: Refuse a truncated or damaged log instead of estimating from its intact part.
-        method: ``mrac``, ``lsq`` or ``all`` (every method the log supports; the
-            recommended one is written).
+        method: ``mrac``, ``lsq``, ``all`` (every method the log supports; the
+            recommended one is written) or ``auto`` (``mrac`` for one run whose heading
+            source is the sonars, else ``lsq``).
         more_logs: Further logs of the same robot, pooled into one estimate (``lsq``).
         heading: Heading reference topic overriding the robot file's ``heading.topic``.
     """
@@ -59,7 +60,7 @@ class EstimateJob:
     progress: Callable[[int, int], None] | None = None
     checks: bool = True
     strict: bool = False
-    method: str = "mrac"
+    method: str = "auto"
     more_logs: tuple[Path, ...] = ()
     heading: str | None = None
 
@@ -135,6 +136,8 @@ class EstimateOutcome:
             "sigma_over_crlb": _num(r.sigma_over_crlb),
             "wheelbase": r.wheelbase,
             "wheelbase_ci95": list(r.wheelbase_ci95) if r.wheelbase_ci95 else None,
+            "scale": r.scale,
+            "gyro_bias": r.gyro_bias,
             "n_measurements": r.n_measurements,
             "n_outliers": r.n_outliers,
             "n_discarded": e.n_discarded if e is not None else None,
@@ -256,9 +259,9 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
         CalibError: Inconsistent request (for example u1 in model form without commands,
             several logs with ``mrac``, logs of robots with a different nominal geometry).
     """
-    if job.method not in (*METHODS, "all"):
+    if job.method not in (*METHODS, "all", "auto"):
         raise MethodUnsupportedError(f"unknown method {job.method!r}")
-    if job.more_logs and job.method != "lsq":
+    if job.more_logs and job.method not in ("lsq", "auto"):
         raise MethodUnsupportedError(
             f"{len(job.logs)} logs: only --method lsq pools several logs into one estimate "
             f"(--method {job.method} estimates one); use --method lsq"
@@ -281,8 +284,14 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
             )
     read_notes = tuple(" ".join(str(w.message).split()) for w in caught)
     robots = [description for description, _ in resolved]
+    if job.method in ("all", "auto"):
+        series = _series(runs[0], robot)
+        supported = supported_methods(runs[0], robot, series) or ("mrac",)
     if job.method == "all":
-        names = supported_methods(runs[0], robot, _series(runs[0], robot)) or ("mrac",)
+        names = supported
+    elif job.method == "auto":
+        # The paper's method for one sonar wall run; the least squares for anything else.
+        names = ("mrac",) if "mrac" in supported and not job.more_logs else ("lsq",)
     else:
         names = (job.method,)
     results = run_methods(names, runs, robots, law=job.law, gamma=job.gamma)

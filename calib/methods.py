@@ -107,6 +107,8 @@ class MethodResult:
         n_runs: Runs pooled.
         wheelbase: Estimated wheelbase (m), None when the method does not estimate it.
         wheelbase_ci95: Its 95 % interval (m), or None.
+        scale: Estimated true mean wheel diameter over the nominal one, or None.
+        gyro_bias: Estimated gyro rate bias of the first gyro run (rad/s), or None.
         noise: ``(name, value)`` noise seen in the runs (rad or m, name says which).
         sensors: Heading sources used (``sonar``, ``laser``, ...).
         refused: Messages about sources the estimator refused to use.
@@ -131,6 +133,8 @@ class MethodResult:
     n_runs: int = 1
     wheelbase: float | None = None
     wheelbase_ci95: tuple[float, float] | None = None
+    scale: float | None = None
+    gyro_bias: float | None = None
     noise: tuple[tuple[str, float], ...] = ()
     sensors: tuple[str, ...] = ()
     refused: tuple[str, ...] = ()
@@ -350,6 +354,8 @@ def _lsq_result(
         n_runs=len(runs),
         wheelbase=lsq.wheelbase,
         wheelbase_ci95=lsq.wheelbase_ci95,
+        scale=lsq.scale,
+        gyro_bias=lsq.gyro_bias,
         noise=_noise_names(lsq.noise),
         sensors=tuple(dict.fromkeys(lsq.sensors)),
         refused=lsq.refused,

@@ -30,6 +30,7 @@ __all__ = ["Method", "estimate"]
 class Method(StrEnum):
     """Estimation methods of ``calib estimate``."""
 
+    AUTO = "auto"
     MRAC = "mrac"
     LSQ = "lsq"
     ALL = "all"
@@ -54,11 +55,11 @@ def estimate(
     method: Annotated[
         Method,
         typer.Option(
-            help="mrac (the paper's replayed MRAC), lsq (maximum likelihood from every "
-            "measurement) or all (a table of every method the log supports; -o writes the "
-            "recommended one)."
+            help="auto (mrac for a sonar wall run, else lsq; lsq for several logs), mrac (the "
+            "paper's replayed MRAC), lsq (maximum likelihood from every measurement) or all "
+            "(a table of every method the log supports; -o writes the recommended one)."
         ),
-    ] = Method.MRAC,
+    ] = Method.AUTO,
     heading: HeadingOpt = None,
     adaptation: Annotated[
         AdaptationLaw | None, typer.Option(help="Adaptation law (default: the robot file's).")
@@ -82,7 +83,7 @@ def estimate(
     verbose: Verbose = False,
 ) -> None:
     """Estimate the encoder compensation gain (default: replaying the exact MRAC over the log)."""
-    if len(logs) > 1 and method is not Method.LSQ:
+    if len(logs) > 1 and method not in (Method.LSQ, Method.AUTO):
         raise typer.BadParameter(
             f"{len(logs)} logs: only --method lsq pools several logs into one estimate",
             param_hint="LOGS",
@@ -166,6 +167,10 @@ def _print_estimate(r: MethodResult) -> None:
     typer.echo(f"uncertainty: {_uncertainty(r)}")
     if r.wheelbase is not None:
         typer.echo(f"estimated wheelbase: {r.wheelbase:.6f} m")
+    if r.scale is not None:
+        typer.echo(f"estimated mean wheel diameter over the nominal: {r.scale:.6f}")
+    if r.gyro_bias is not None:
+        typer.echo(f"estimated gyro bias: {r.gyro_bias:.6g} rad/s")
     typer.echo(_method_line(r))
     for note in r.refused:
         typer.echo(f"refused: {note}")
