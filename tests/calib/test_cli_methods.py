@@ -99,13 +99,26 @@ def test_not_converged_lsq_exits_4_with_its_failed_test(short_log, tmp_path):
     assert doc["recommended"] is None
 
 
-@pytest.mark.parametrize("method", [[], ["--method", "mrac"], ["--method", "all"]])
+@pytest.mark.parametrize("method", [["--method", "mrac"], ["--method", "all"]])
 def test_several_logs_need_lsq(wall_log, method):
     result = runner.invoke(app, ["estimate", str(wall_log), str(wall_log), *method])
     assert result.exit_code == ExitCode.USAGE
     assert "--method lsq" in result.stderr
     assert result.stderr.count("\n") == 1
     assert "Traceback" not in result.output
+
+
+def test_several_logs_default_to_the_pooled_lsq(wall_log):
+    result, doc = _json(["estimate", str(wall_log), str(wall_log), "--json"])
+    assert result.exit_code == ExitCode.OK, result.output
+    assert doc["method"] == "lsq"
+    assert len(doc["sources"]) == 2
+
+
+def test_the_default_method_is_mrac_on_a_sonar_wall_run(wall_log):
+    result, doc = _json(["estimate", str(wall_log), "--json"])
+    assert result.exit_code == ExitCode.OK, result.output
+    assert doc["method"] == "mrac"
 
 
 def test_several_logs_with_lsq_pool_into_one_estimate(wall_log, tmp_path):
