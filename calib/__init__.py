@@ -45,6 +45,7 @@ from calib.planning import (
     plan_turns,
     turns_bounds,
 )
+from calib.plans import Plan, plan
 from calib.replaying import VariantReplay, replay_variants
 from calib.report import Report, build_report
 from calib.robot_config import find_robot_file, resolve_robot, robot_from_sim, sim_config
@@ -86,6 +87,7 @@ __all__ = [
     "MethodResult",
     "NotConvergedError",
     "OrientationNoise",
+    "Plan",
     "PlanNoise",
     "PlanningError",
     "Report",
@@ -120,6 +122,7 @@ __all__ = [
     "mrac_ratio_sigma",
     "orientation_noise",
     "parse_variant",
+    "plan",
     "plan_length",
     "plan_turns",
     "ratio_crlb",

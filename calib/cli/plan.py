@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
 import math
 from enum import StrEnum
@@ -13,7 +12,7 @@ from typing import Annotated, Any
 import typer
 
 from calib.cli.common import Quiet, Verbose, reported_errors, reported_warnings, timed
-from calib.errors import CalibError, ExitCode
+from calib.plans import plan as run_plan
 from formats.robot import load_robot
 
 __all__ = ["PlanSource", "plan"]
@@ -23,19 +22,12 @@ class PlanSource(StrEnum):
     """Heading sources a run can be planned for."""
 
     SONAR = "sonar"
-    LASER = "laser"
     IMU = "imu"
     POSE = "pose"
 
 
-class PlanningUnavailableError(CalibError, RuntimeError):
-    """This build has no :mod:`calib.planning`."""
-
-    exit_code = ExitCode.INTERNAL
-
-
-def _positive(value: float) -> float:
-    if not (math.isfinite(value) and value > 0):
+def _positive(value: float | None) -> float | None:
+    if value is not None and not (math.isfinite(value) and value > 0):
         raise typer.BadParameter(f"must be a finite number > 0, got {value}")
     return value
 
@@ -55,7 +47,8 @@ def plan(
     noise: Annotated[
         float,
         typer.Option(
-            help="Measurement noise of the source, one sigma (rad for headings; > 0).",
+            help="Standard deviation of one heading measurement, rad (> 0): a sonar "
+            "orientation, an IMU yaw or a pose yaw.",
             callback=_positive,
         ),
     ],
@@ -67,28 +60,63 @@ def plan(
         ),
     ],
     source: Annotated[PlanSource, typer.Option(help="Heading source.")] = PlanSource.SONAR,
+    lateral_noise: Annotated[
+        float | None,
+        typer.Option(
+            help="Sonar wall-distance noise, m (default: headings only).", callback=_positive
+        ),
+    ] = None,
+    position_noise: Annotated[
+        float | None,
+        typer.Option(
+            help="Pose position noise, m, when the positions are usable.", callback=_positive
+        ),
+    ] = None,
+    rate: Annotated[
+        float, typer.Option(help="IMU or pose measurement rate, Hz.", callback=_positive)
+    ] = 10.0,
+    wheelbase_target: Annotated[
+        float | None,
+        typer.Option(
+            help="Target wheelbase standard deviation, m: plan the turns.", callback=_positive
+        ),
+    ] = None,
+    speed: Annotated[float, typer.Option(help="Driving speed, m/s.", callback=_positive)] = 0.4,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print one JSON object instead of text.")
     ] = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
-    """Plan a calibration run: the distance and measurements for a target ratio sigma."""
+    """Plan a calibration run: how long (and how many turns) for a target precision."""
     del quiet
     with reported_errors(), reported_warnings(), timed(verbose, "plan"):
-        description = load_robot(robot)
-        try:
-            planning = importlib.import_module("calib.planning")  # optional until it lands
-        except ImportError as err:
-            raise PlanningUnavailableError(
-                "calib plan is not available in this build (calib.planning is missing)"
-            ) from err
-        result = planning.plan(description, noise, target, source.value)
-    doc = _plain(result)
+        result = run_plan(
+            load_robot(robot),
+            noise,
+            target,
+            source.value,
+            lateral_noise=lateral_noise,
+            position_noise=position_noise,
+            rate=rate,
+            wheelbase_target=wheelbase_target,
+            speed=speed,
+        )
     if as_json:
-        typer.echo(json.dumps(doc))
-    elif isinstance(doc, dict):
-        for key, value in doc.items():
-            typer.echo(f"{key}: {value}")
-    else:
-        typer.echo(str(doc))
+        typer.echo(json.dumps(_plain(result)))
+        return
+    typer.echo(
+        f"source: {result.source} ({result.kind} series), heading noise {noise:g} rad, "
+        f"target ratio sigma {target:g}"
+    )
+    for length in result.lengths:
+        typer.echo(
+            f"{length.method}: a straight run of {length.length:.2f} m at {length.speed:g} m/s "
+            f"(predicted ratio sigma {length.sigma:.3g})"
+        )
+    if result.turns is not None:
+        t = result.turns
+        typer.echo(
+            f"wheelbase: {t.turns} turns of {math.degrees(t.angle):.0f} deg after legs of "
+            f"{t.leg:g} m (predicted wheelbase sigma {t.wheelbase_sigma:.3g} m)"
+        )

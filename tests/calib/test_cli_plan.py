@@ -1,30 +1,25 @@
-"""``calib plan``: argument validation, and what it hands to ``calib.planning.plan``.
+"""``calib plan``: argument validation, and the plans it prints.
 
-The planner itself (``calib.planning``) is another module's; here a stand-in records what
-the command passes it.
+Expected values: the run lengths and turns come from :mod:`calib.planning` (validated there
+against the measured RMS of the estimators over 100 seeds); here the command must hand over
+its arguments and print the planner's figures, and the Cramér-Rao bound must make the
+least-squares run no longer than the MRAC's (no unbiased estimator beats the bound).
 """
 
 from __future__ import annotations
 
 import json
-import sys
-import types
-from dataclasses import dataclass
+import math
 
 import pytest
 from typer.testing import CliRunner
 
 from calib.cli.main import app
 from calib.errors import ExitCode
+from calib.planning import PlanNoise, plan_length, plan_turns
 from formats.robot import Robot
 
 runner = CliRunner()
-
-
-@dataclass(frozen=True)
-class _Plan:
-    distance_m: float
-    n_measurements: int
 
 
 @pytest.fixture
@@ -34,31 +29,45 @@ def robot_file(tmp_path):
     return path
 
 
-@pytest.fixture
-def planner(monkeypatch):
-    calls: list[tuple[Robot, float, float, str]] = []
-
-    def plan(robot, noise, target, source):
-        calls.append((robot, noise, target, source))
-        return _Plan(12.5, 40)
-
-    module = types.ModuleType("calib.planning")
-    module.plan = plan  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "calib.planning", module)
-    return calls
-
-
-def test_arguments_reach_the_planner(robot_file, planner):
-    args = ["plan", "--robot", str(robot_file), "--noise", "0.002", "--target", "1e-4"]
-    result = runner.invoke(app, [*args, "--source", "laser", "--json"])
+def test_a_sonar_plan_gives_both_methods_and_lsq_is_never_longer(robot_file):
+    args = ["plan", "--robot", str(robot_file), "--noise", "0.003", "--target", "1e-4"]
+    result = runner.invoke(app, [*args, "--lateral-noise", "0.002", "--json"])
     assert result.exit_code == ExitCode.OK, result.output
-    assert json.loads(result.stdout) == {"distance_m": 12.5, "n_measurements": 40}
-    robot, noise, target, source = planner[0]
-    assert (robot.wheelbase, noise, target, source) == (0.6, 0.002, 1e-4, "laser")
+    doc = json.loads(result.stdout)
+    lsq, mrac = doc["lengths"]
+    assert (lsq["method"], mrac["method"], doc["turns"]) == ("lsq", "mrac", None)
+    robot = Robot(wheelbase=0.6)
+    direct = plan_length(robot, PlanNoise(heading=0.003, lateral=0.002), 1e-4)
+    assert lsq["length"] == pytest.approx(direct.length, rel=1e-12)
+    assert lsq["sigma"] <= 1e-4
+    assert mrac["sigma"] <= 1e-4
+    assert lsq["length"] <= mrac["length"]
     text = runner.invoke(app, args)
     assert text.exit_code == ExitCode.OK
-    assert "distance_m: 12.5" in text.stdout
-    assert planner[1][3] == "sonar"  # the default source
+    assert "lsq: a straight run of" in text.stdout
+    assert "mrac: a straight run of" in text.stdout
+
+
+def test_a_pose_plan_with_a_wheelbase_target_plans_the_turns(robot_file):
+    args = ["plan", "--robot", str(robot_file), "--noise", "0.005", "--target", "1e-4"]
+    result = runner.invoke(
+        app, [*args, "--source", "pose", "--wheelbase-target", "1e-3", "--json"]
+    )
+    assert result.exit_code == ExitCode.OK, result.output
+    doc = json.loads(result.stdout)
+    assert [m["method"] for m in doc["lengths"]] == ["lsq"]
+    direct = plan_turns(Robot(wheelbase=0.6), PlanNoise(heading=0.005), 1e-3, kind="pose")
+    assert doc["turns"]["turns"] == direct.turns
+    assert doc["turns"]["wheelbase_sigma"] <= 1e-3
+    assert math.isclose(doc["turns"]["angle"], math.pi / 2)
+
+
+def test_a_wheelbase_target_on_a_wall_run_is_refused(robot_file):
+    args = ["plan", "--robot", str(robot_file), "--noise", "0.003", "--target", "1e-4"]
+    result = runner.invoke(app, [*args, "--wheelbase-target", "1e-3"])
+    assert result.exit_code == ExitCode.INVALID_INPUT
+    assert "a wall run has no turns" in result.stderr
+    assert result.stderr.count("\n") == 1
 
 
 @pytest.mark.parametrize(
@@ -70,19 +79,20 @@ def test_arguments_reach_the_planner(robot_file, planner):
         (["--noise", "1e-3", "--target", "0"], "--target"),
         (["--noise", "1e-3", "--target", "inf"], "--target"),
         (["--noise", "1e-3", "--target", "1e-4", "--source", "gps"], "--source"),
+        (["--noise", "1e-3", "--target", "1e-4", "--rate", "0"], "--rate"),
+        (["--noise", "1e-3", "--target", "1e-4", "--wheelbase-target", "-1"], "--wheelbase"),
         (["--noise", "1e-3"], "--target"),
         (["--target", "1e-4"], "--noise"),
     ],
 )
-def test_bad_arguments_are_usage_errors(robot_file, planner, extra, expected):
+def test_bad_arguments_are_usage_errors(robot_file, extra, expected):
     result = runner.invoke(app, ["plan", "--robot", str(robot_file), *extra])
     assert result.exit_code == ExitCode.USAGE, result.output
     assert expected in result.stderr
     assert result.stderr.count("\n") == 1
-    assert planner == []
 
 
-def test_the_robot_file_is_required_and_must_be_valid(tmp_path, planner):
+def test_the_robot_file_is_required_and_must_be_valid(tmp_path):
     result = runner.invoke(app, ["plan", "--noise", "1e-3", "--target", "1e-4"])
     assert result.exit_code == ExitCode.USAGE
     assert "--robot" in result.stderr
@@ -95,16 +105,3 @@ def test_the_robot_file_is_required_and_must_be_valid(tmp_path, planner):
     assert result.stderr.count("\n") == 1
     missing = ["plan", "--robot", str(tmp_path / "no.yaml"), "--noise", "1", "--target", "1"]
     assert runner.invoke(app, missing).exit_code == ExitCode.INVALID_INPUT
-    assert planner == []
-
-
-def test_without_the_planner_one_line_says_so(robot_file, monkeypatch):
-    """Until calib.planning lands (and after, if it is missing)."""
-    monkeypatch.setitem(sys.modules, "calib.planning", None)  # import raises ImportError
-    result = runner.invoke(
-        app, ["plan", "--robot", str(robot_file), "--noise", "1e-3", "--target", "1e-4"]
-    )
-    assert result.exit_code == ExitCode.INTERNAL
-    assert result.stderr == (
-        "calib: error: calib plan is not available in this build (calib.planning is missing)\n"
-    )
