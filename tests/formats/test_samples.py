@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import shlex
 from pathlib import Path
@@ -12,7 +13,7 @@ from typer.testing import CliRunner
 
 from calib.cli.main import app
 from formats.registry import read_log
-from formats.robot import Robot, load_robot, robot_yaml
+from formats.robot import HeadingParams, Robot, load_robot, robot_yaml
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 runner = CliRunner()
@@ -31,6 +32,12 @@ def _same_run(a, b):
         np.testing.assert_array_equal(x.range_m, y.range_m)
     for name in ("commands", "gains", "truth"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    for channel in ("scan", "imu", "reference"):
+        x, y = getattr(a, channel), getattr(b, channel)
+        assert (x is None) == (y is None), channel
+        if x is not None:
+            for field in dataclasses.fields(x):
+                np.testing.assert_array_equal(getattr(x, field.name), getattr(y, field.name))
 
 
 def test_every_sample_log_is_documented():
@@ -48,7 +55,12 @@ def test_sample_log_regenerates_from_its_command(tmp_path, name, command):
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     robot = load_robot(SAMPLES / "robot.yaml")
-    _same_run(read_log(out, robot), read_log(SAMPLES / name.rstrip("/"), robot))
+    if "--laser" in args:  # the wall run's sonars would be the heading source
+        robot = dataclasses.replace(robot, heading=HeadingParams(topic="/scan"))
+    shipped = read_log(SAMPLES / name.rstrip("/"), robot)
+    for flag, channel in (("--laser", "scan"), ("--imu", "imu"), ("--pose", "reference")):
+        assert (getattr(shipped, channel) is not None) == (flag in args), channel
+    _same_run(read_log(out, robot), shipped)
 
 
 def test_sample_robot_file_is_the_documented_defaults():
