@@ -108,6 +108,7 @@ def sim_config(robot: Robot, ratio: float, adapt: bool, base: SimConfig) -> SimC
         separation=robot.sonar.separation,
         min_range=robot.sonar.min_range,
         max_range=robot.sonar.max_range,
+        mount_offset=robot.sonar.mount_offset,
     )
     return replace(
         base,
@@ -148,6 +149,7 @@ def robot_from_sim(config: SimConfig) -> Robot:
             filter_threshold=f.threshold,
             filter_min_readings=f.min_readings,
             readings_per_measurement=f.readings_per_measurement,
+            mount_offset=config.sonar.mount_offset,
         ),
         adaptation=AdaptationParams(
             law=config.mrac.law.value,
