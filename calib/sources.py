@@ -219,7 +219,9 @@ def pose_series(run: RunLog, robot: Robot) -> AbsoluteSeries:
 
     Kind ``pose`` with the ``(x, y)`` position when the robot file's ``pose.use_position`` is
     true (sigma ``pose.position_sigma``, else a nominal 1e-3 m), else kind ``heading``. The
-    heading sigma is a nominal 1e-3 rad. The pose is taken as the robot centre's.
+    heading sigma is a nominal 1e-3 rad. The pose is taken as the robot centre's. The sensor
+    is ``odometry`` for a ``nav_msgs/Odometry`` reference (named with ``heading.topic``), else
+    ``pose``.
 
     Raises:
         NoHeadingSourceError: No pose reference, or fewer than three poses.
@@ -233,7 +235,7 @@ def pose_series(run: RunLog, robot: Robot) -> AbsoluteSeries:
     position_sigma = robot.pose.position_sigma or _NOMINAL_SIGMA
     return AbsoluteSeries(
         kind="pose" if use_position else "heading",
-        sensor="pose",
+        sensor="odometry" if reference.msgtype.endswith("Odometry") else "pose",
         source=_source(run, robot, reference.frame_id or "pose"),
         time_ns=reference.time_ns,
         heading=np.unwrap(reference.pose[:, 2]),

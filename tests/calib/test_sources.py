@@ -209,6 +209,15 @@ def test_pose_series_heading_and_position(legs_log):
     np.testing.assert_array_equal(nominal.position_sigma, 1e-3)
 
 
+def test_an_odometry_reference_is_the_odometry_sensor_with_the_same_yaw(legs_log):
+    robot = legs_log.metadata.robot
+    reference = legs_log.reference
+    odometry = replace(reference, msgtype="nav_msgs/msg/Odometry")
+    series = pose_series(replace(legs_log, reference=odometry), robot)
+    assert (series.kind, series.sensor) == ("heading", "odometry")
+    np.testing.assert_array_equal(series.heading, np.unwrap(reference.pose[:, 2]))
+
+
 def test_pose_heading_is_unwrapped():
     config = replace(
         wall_config(), orientation_source="none", pose_reference=PoseReferenceConfig(yaw_noise=0.0)
