@@ -28,6 +28,7 @@ __all__ = [
     "estimate_json",
     "run",
     "simulated",
+    "simulated_with_ratio",
 ]
 
 runner = CliRunner()
@@ -49,8 +50,14 @@ def run(*args: str) -> Any:
 
 def simulated(folder: Path, name: str, *args: str) -> Path:
     """``calib simulate ARGS --ratio 1.004 -o folder/name``: the log written."""
+    return simulated_with_ratio(folder, name, TRUE_RATIO, *args)
+
+
+def simulated_with_ratio(folder: Path, name: str, ratio: float, *args: str) -> Path:
+    """``calib simulate ARGS --ratio RATIO -o folder/name`` (format from the name's suffix)."""
     out = folder / name
-    result = run("simulate", *args, "--ratio", str(TRUE_RATIO), "-o", str(out), "--quiet")
+    fmt = () if "--format" in args else ("--format", {".mcap": "mcap", ".bag": "ros1"}[out.suffix])
+    result = run("simulate", *args, "--ratio", str(ratio), *fmt, "-o", str(out), "--quiet")
     assert result.exit_code == ExitCode.OK, result.output
     return out
 

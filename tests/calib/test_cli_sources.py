@@ -25,6 +25,7 @@ from tests.calib.conftest_sources import (
     estimate_json,
     run,
     simulated,
+    simulated_with_ratio,
 )
 
 LASER = ("wall", "--no-adapt", "--laser")
@@ -150,30 +151,41 @@ def test_laser_wall_runs_over_ten_seeds(logs):
 # 2. IMU runs with turns -----------------------------------------------------------------
 
 
+# Each IMU estimate takes ~10 s here (see the xfail on information_inverse at the end): the
+# run without bias is checked through the text output, the biased one through the JSON.
+
+
+def _value(lines, prefix, index):
+    line = next(line for line in lines if line.startswith(prefix))
+    return float(line.split()[index]), line
+
+
+@pytest.mark.slow
 def test_imu_run_gives_ratio_and_wheelbase(imu):
-    doc = estimate_json(imu)
-    _truth_checks(doc, 5e-4)
-    assert doc["sensors"] == ["imu"]
-    assert abs(doc["wheelbase"] / TRUE_WHEELBASE - 1.0) < 5e-3
-    assert abs(doc["gyro_bias"]) < 1e-3  # no bias simulated
-    assert doc["refused"] == []
+    result = run("estimate", imu)
+    assert result.exit_code == ExitCode.OK, result.output
+    lines = result.stdout.splitlines()
+    ratio, _ = _value(lines, "implied wheel diameter ratio d_right/d_left = ", 6)
+    assert abs(ratio - TRUE_RATIO) < 5e-4
+    wheelbase, line = _value(lines, "estimated wheelbase: ", 2)
+    assert line.endswith(" m")
+    assert abs(wheelbase / TRUE_WHEELBASE - 1.0) < 5e-3
+    bias, line = _value(lines, "estimated gyro bias: ", 3)
+    assert line.endswith(" rad/s")
+    assert abs(bias) < 1e-3  # no bias simulated
+    assert "method: lsq (maximum likelihood, imu)" in result.stdout
+    assert "verdict: converged" in lines
+    assert not any(line.startswith("refused: ") for line in lines)
 
 
+@pytest.mark.slow
 def test_imu_run_with_gyro_bias_estimates_it(imu_biased):
     doc = estimate_json(imu_biased)
     _truth_checks(doc, 5e-4)
+    assert doc["sensors"] == ["imu"]
     assert abs(doc["gyro_bias"] - 0.01) < 1e-3
     assert abs(doc["wheelbase"] / TRUE_WHEELBASE - 1.0) < 5e-3
-
-
-@pytest.mark.slow  # the IMU runs' estimate takes ~10 s (see the report on information_inverse)
-def test_imu_run_with_gyro_bias_prints_it(imu_biased):
-    lines = run("estimate", imu_biased).stdout.splitlines()
-    bias = next(line for line in lines if line.startswith("estimated gyro bias: "))
-    assert abs(float(bias.split()[3]) - 0.01) < 1e-3
-    assert bias.endswith(" rad/s")
-    wheelbase = next(line for line in lines if line.startswith("estimated wheelbase: "))
-    assert abs(float(wheelbase.split()[2]) / TRUE_WHEELBASE - 1.0) < 5e-3
+    assert doc["refused"] == []
 
 
 # 3. Pose reference with turns -----------------------------------------------------------
@@ -350,6 +362,26 @@ def test_laser_gains_improve_a_held_out_imu_run(laser_gains, imu_biased):
     doc, _ = _validate(laser_gains, imu_biased)
     assert doc["kind"] == "gyro"
     assert doc["improvement"] > 5
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="calib/validation.py _heading: the gyro heading is integrated rate noise (a random "
+    "walk) but its final error's sd is the white-noise OLS one, ~15x too small: the exact true "
+    "calibration is called worse (exit 4)",
+)
+def test_the_true_calibration_is_never_worse_on_a_gyro_run(laser_gains, logs):
+    # True ratio 0.9998: the drift it causes (~+1.8e-3 rad over 12 m) is smaller than the
+    # integrated gyro noise of this seed (0.002 rad/s per message at 100 Hz over 86 s:
+    # random walk sd ~1.9e-3 rad at the end).
+    log = simulated_with_ratio(logs, "imu-0.9998.mcap", 0.9998, "legs", "--imu", "--seed", "32")
+    truth = logs / "true-0.9998.yaml"
+    write_gains(truth, replace(read_gains(laser_gains), c_right=0.9998, ci95=(0.99979, 0.99981)))
+    doc, _ = _validate(truth, log)
+    assert doc["kind"] == "gyro"
+    heading = doc["comparisons"][0]
+    assert abs(heading["calibrated"]) < 3 * heading["sigma"]  # the truth leaves only noise
+    assert doc["worse"] is False
 
 
 # 7. calib plan --------------------------------------------------------------------------
