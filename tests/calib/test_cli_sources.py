@@ -134,7 +134,6 @@ def test_every_container_gives_the_same_estimate(laser_containers):
     assert all(math.isclose(r, ratios["mcap"], rel_tol=1e-12) for r in ratios.values()), ratios
 
 
-@pytest.mark.slow
 def test_laser_wall_runs_over_ten_seeds(logs):
     errors, covered = [], 0
     for seed in range(100, 110):
