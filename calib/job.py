@@ -291,7 +291,8 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
         names = supported
     elif job.method == "auto":
         # The paper's method for one sonar wall run; the least squares for anything else.
-        names = ("mrac",) if "mrac" in supported and not job.more_logs else ("lsq",)
+        sonar = series is None or series.sensor == "sonar"
+        names = ("mrac",) if sonar and "mrac" in supported and not job.more_logs else ("lsq",)
     else:
         names = (job.method,)
     results = run_methods(names, runs, robots, law=job.law, gamma=job.gamma)

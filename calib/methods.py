@@ -178,11 +178,8 @@ def _has_sonar(run: RunLog) -> bool:
     return bool(run.sonar_front.time_ns.size and run.sonar_rear.time_ns.size)
 
 
-_SENSORS = {
-    "mrac": frozenset({"sonar"}),
-    "lsq": frozenset({"sonar", "laser", "imu", "pose", "odometry"}),
-}
-"""Heading sources each method takes."""
+_LSQ_SENSORS = frozenset({"sonar", "laser", "imu", "pose", "odometry"})
+"""Heading sources ``lsq`` takes (``mrac`` takes the sonars only)."""
 
 
 def supported_methods(run: RunLog, robot: Robot, series: AbsoluteSeries | None) -> tuple[str, ...]:
@@ -192,15 +189,20 @@ def supported_methods(run: RunLog, robot: Robot, series: AbsoluteSeries | None) 
         run: The run.
         robot: Its robot description.
         series: Its absolute measurements (:func:`calib.sources.absolute_measurements`),
-            None when it gave none (then every method that takes the sonars, when the run
-            has sonar readings: the estimators give the verdict).
+            None when it gave none.
 
-    ``mrac`` needs the two side sonars as the heading source; ``lsq`` takes every source.
+    ``mrac`` replays the paper's law on the two side sonars: whenever the run has sonar
+    readings, whatever the heading source chosen for ``lsq``. ``lsq`` takes every source.
     """
     del robot  # the heading source is already chosen in ``series``
-    if series is None:
-        return tuple(m for m in METHODS if "sonar" in _SENSORS[m]) if _has_sonar(run) else ()
-    return tuple(m for m in METHODS if series.sensor in _SENSORS[m])
+    out = []
+    if _has_sonar(run):
+        out.append("mrac")
+    if series is not None and series.sensor in _LSQ_SENSORS:
+        out.append("lsq")
+    elif series is None and _has_sonar(run):
+        out.append("lsq")  # the estimators give the verdict
+    return tuple(out)
 
 
 def _heading_noise(est: LsqResult) -> float:
@@ -281,21 +283,25 @@ def lsq_verdict(
     return None, ""
 
 
-def _lsq_backend(runs: Sequence[RunLog], robots: Sequence[Robot]) -> LsqResult:
-    """The pooled least-squares estimate over the runs' heading sources.
+def _lsq_backend(
+    runs: Sequence[RunLog], robots: Sequence[Robot], sensor: str | None = None
+) -> LsqResult:
+    """The pooled least-squares estimate over the runs' heading sources (or ``sensor``).
 
     Raises:
         CalibError: A run without a usable heading source, too few measurements, runs of
             different robots.
     """
     data = [
-        run_data(run, robot, absolute_measurements(run, robot))
+        run_data(run, robot, absolute_measurements(run, robot, sensor))
         for run, robot in zip(runs, robots, strict=True)
     ]
     return estimate_lsq_runs(data)
 
 
-def _bound_only(runs: Sequence[RunLog], robots: Sequence[Robot]) -> LsqResult | CalibError:
+def _bound_only(
+    runs: Sequence[RunLog], robots: Sequence[Robot], sensor: str | None = None
+) -> LsqResult | CalibError:
     """The least-squares fit for ``mrac``'s Cramér-Rao bound only: it never fails the MRAC.
 
     Numerical trouble on a degenerate log (and its warnings) means no bound, not an error.
@@ -303,7 +309,7 @@ def _bound_only(runs: Sequence[RunLog], robots: Sequence[Robot]) -> LsqResult | 
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            return _lsq_backend(runs, robots)
+            return _lsq_backend(runs, robots, sensor)
     except (CalibError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
         return CalibError(f"no Cramér-Rao bound: {err}")
 
@@ -441,11 +447,14 @@ def run_methods(
         except CalibError as err:
             lsq = err
     else:
-        lsq = _bound_only(runs, robots)
+        lsq = _bound_only(runs, robots, "sonar")
+    # mrac's bound is that of its own measurements, the sonars', whatever lsq used.
+    sonar_fit = lsq if isinstance(lsq, LsqResult) and set(lsq.sensors) == {"sonar"} else None
     out: list[MethodResult] = []
     for name in names:
         if name == "mrac":
-            out.append(_mrac_result(runs[0], robots[0], lsq, law, gamma, limits))
+            bound = sonar_fit if sonar_fit is not None else _bound_only(runs, robots, "sonar")
+            out.append(_mrac_result(runs[0], robots[0], bound, law, gamma, limits))
         else:
             out.append(_lsq_result(runs, robots, lsq))
     return tuple(out)

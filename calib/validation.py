@@ -13,7 +13,10 @@ Each is compared with the run's absolute measurements
   diameter-ratio error makes the dead-reckoned heading drift by exactly ``g`` per metre
   (``2 delta / b``), so the error accumulated between the first and the last measurement is
   ``E = -g (c_K - c_1)`` (dead-reckoned minus measured, rad); ``a`` is the unknown initial
-  heading relative to the wall (or the fixed frame).
+  heading relative to the wall (or the fixed frame). A ``gyro`` series integrates white rate
+  noise into a random walk, so it is fitted on its increments instead (``dr = g dc + b dt``,
+  independent noise but for the trapezoid's neighbour correlation), with the variance of
+  ``g`` inflated by the increments' Bartlett long-run variance (8 lags).
 - Lateral drift (``wall`` kind with distances). With the initial heading ``a`` the
   dead-reckoned path is turned into the wall's frame, lateral coordinate ``Y`` (m, positive
   to the left), and ``l_k = lateral_k + side Y_k + m cos h_k`` (``m`` the sensor's mounting
@@ -208,16 +211,47 @@ def _fit(design: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, flo
     return np.asarray(coef, dtype=np.float64), cov, s
 
 
+_LAGS = 8  # autocorrelation lags of the Bartlett long-run variance of gyro increments
+
+
+def _long_run_factor(resid: FloatArray) -> float:
+    """Bartlett long-run variance over the plain variance of ``resid`` (at least 1).
+
+    ``1 + 2 sum_{j=1..L} (1 - j / (L + 1)) rho_j`` with the residuals' autocorrelations
+    ``rho_j``: what a slowly varying regressor's coefficient variance is inflated by when the
+    noise is correlated over a few samples (increments of a trapezoid-integrated white rate
+    are MA(1) with ``rho_1 = 0.5``: factor 2).
+    """
+    r = resid - resid.mean()
+    var = float(r @ r)
+    if var <= 0 or r.size <= _LAGS + 1:
+        return 1.0
+    rho = [float(r[:-j] @ r[j:]) / var for j in range(1, _LAGS + 1)]
+    weights = 1.0 - np.arange(1, _LAGS + 1) / (_LAGS + 1.0)
+    return max(1.0, 1.0 + 2.0 * float(weights @ np.asarray(rho)))
+
+
 def _heading(
     series: AbsoluteSeries, tr: _Track, t: FloatArray
 ) -> tuple[float, float, float, float, float]:
-    """``(error, sigma, a, sigma_a, noise)`` of the final heading (rad)."""
+    """``(error, sigma, a, sigma_a, noise)`` of the final heading (rad).
+
+    A ``gyro`` series integrates rate noise, a random walk: its increments, not its values,
+    carry independent noise. So its drift is fitted on the increments
+    (``d(heading - dead-reckoned) = slope d(travel) + bias dt``), with the coefficient
+    variance inflated by the increments' long-run variance (:func:`_long_run_factor`); its
+    initial heading is the first residual. Other series: a line over the travel.
+    """
     dc = tr.travel - tr.travel[0]
-    cols = [np.ones_like(dc), dc]
-    if series.kind == "gyro":
-        cols.append(t - t[0])
-    coef, cov, s = _fit(np.column_stack(cols), series.heading - tr.heading)
     span = float(dc[-1])
+    resid = series.heading - tr.heading
+    if series.kind == "gyro":
+        design = np.column_stack([np.diff(dc), np.diff(t)])
+        coef, cov, s = _fit(design, np.diff(resid))
+        fitted = np.diff(resid) - design @ coef
+        sigma = math.sqrt(float(cov[0, 0]) * _long_run_factor(fitted)) * abs(span)
+        return -float(coef[0]) * span, sigma, float(resid[0]), s, s
+    coef, cov, s = _fit(np.column_stack([np.ones_like(dc), dc]), resid)
     sigma = math.sqrt(float(cov[1, 1])) * abs(span)
     return -float(coef[1]) * span, sigma, float(coef[0]), math.sqrt(float(cov[0, 0])), s
 

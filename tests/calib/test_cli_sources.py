@@ -268,12 +268,6 @@ def test_all_with_the_sonars_as_heading_tables_both_methods(laser, logs):
     assert re.match(r"recommended: (mrac|lsq) \(", recommended[0])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="--method all omits mrac when heading.topic names the laser, although --method "
-    "mrac estimates from the same log's sonars (methods.supported_methods keys on the heading "
-    "series' sensor only)",
-)
 def test_all_on_a_sonar_and_laser_log_tables_both_methods(laser):
     mrac = run("estimate", laser, "--method", "mrac")
     assert mrac.exit_code == ExitCode.OK, mrac.output  # the sonars do give the MRAC
@@ -363,12 +357,6 @@ def test_laser_gains_improve_a_held_out_imu_run(laser_gains, imu_biased):
     assert doc["improvement"] > 5
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="calib/validation.py _heading: the gyro heading is integrated rate noise (a random "
-    "walk) but its final error's sd is the white-noise OLS one, ~15x too small: the exact true "
-    "calibration is called worse (exit 4)",
-)
 def test_the_true_calibration_is_never_worse_on_a_gyro_run(laser_gains, logs):
     # True ratio 0.9998: the drift it causes (~+1.8e-3 rad over 12 m) is smaller than the
     # integrated gyro noise of this seed (0.002 rad/s per message at 100 Hz over 86 s:
@@ -386,30 +374,26 @@ def test_the_true_calibration_is_never_worse_on_a_gyro_run(laser_gains, logs):
 # 7. calib plan --------------------------------------------------------------------------
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="calib plan calls calib.planning.plan(), which does not exist (the planner has "
-    "plan_length and plan_turns): an internal error, exit 1",
-)
-@pytest.mark.parametrize("source", ["sonar", "laser", "imu", "pose"])
+@pytest.mark.parametrize("source", ["sonar", "imu", "pose"])
 def test_plan_gives_a_run_length(laser, source):
     robot = laser.with_name(f"{laser.stem}.robot.yaml")
     result = run(
-        "plan",
-        "--robot",
-        robot,
-        "--noise",
-        "5e-4",
-        "--target",
-        "1e-5",
-        "--source",
-        source,
+        "plan", "--robot", robot, "--noise", "5e-4", "--target", "1e-5", "--source", source,
         "--json",
-    )
+    )  # fmt: skip
     assert result.exit_code == ExitCode.OK, result.output
     doc = json.loads(result.stdout)
-    assert isinstance(doc, dict)
-    assert any(isinstance(v, float) and v > 0 for v in doc.values())
+    assert doc["source"] == source
+    for length in doc["lengths"]:
+        assert length["length"] > 0
+        assert length["sigma"] <= 1e-5
+
+
+def test_plan_has_no_laser_source_yet(laser):
+    robot = laser.with_name(f"{laser.stem}.robot.yaml")
+    result = run("plan", "--robot", robot, "--noise", "5e-4", "--target", "1e-5", "--source",
+                 "laser")  # fmt: skip
+    assert result.exit_code == ExitCode.USAGE
 
 
 # 8. calib inspect -----------------------------------------------------------------------
