@@ -156,15 +156,23 @@ def _optional(
         candidates = [
             t for t in topics if t.msgtype in types and t.count > 0 and t.name != heading
         ]
+        of_type = len(candidates)
         hint = _NAME_HINTS.get(role)
         if hint is not None:
             candidates = [t for t in candidates if any(h in t.name.lower() for h in hint)]
+        words = hint
         if role == "ground_truth" and len(candidates) > 1:
             telling = [t for t in candidates if any(h in t.name.lower() for h in TRUTH_HINTS)]
-            candidates = telling if len(telling) == 1 else candidates
+            if len(telling) == 1:
+                candidates, words = telling, TRUTH_HINTS
         if len(candidates) == 1:
             optional[role] = candidates[0].name
-            reasons[role] = f"the only {candidates[0].msgtype} topic"
+            reasons[role] = (
+                f"the only {candidates[0].msgtype} topic"
+                if of_type == 1
+                else f"the only {candidates[0].msgtype} topic whose name contains "
+                + " or ".join(f"'{w}'" for w in words or ())
+            )
         else:
             optional[role] = None
             if candidates:

@@ -439,15 +439,14 @@ def test_inspect_of_a_straight_pose_run_maps_the_named_heading(straight_pose):
     assert _mapping(named.stdout)["heading"].startswith("/mocap/pose  (")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="formats/topic_roles.py says 'the only geometry_msgs/msg/PoseStamped topic' for "
-    "the ground truth picked by name among two PoseStamped topics",
-)
 def test_inspect_does_not_call_one_of_two_pose_topics_the_only_one(straight_pose):
     mapping = _mapping(run("inspect", straight_pose).stdout)
     assert "/ground_truth/pose" in mapping["ground_truth"]
-    assert "the only" not in mapping["ground_truth"]
+    assert (
+        "the only geometry_msgs/msg/PoseStamped topic whose name contains"
+        in (mapping["ground_truth"])
+    )
+    assert "'truth' or 'ground'" in mapping["ground_truth"]
 
 
 # Found on the way: why the IMU estimates take ~10 s ----------------------------------------
