@@ -29,6 +29,7 @@ from calib.errors import CalibError, ExitCode
 from calib.estimate import Estimate, EstimateLimits, estimate_gains
 from calib.lsq_model import run_data
 from calib.lsq_runs import WHEELBASE_REFUSED, LsqResult, estimate_lsq_runs
+from calib.lsq_verdicts import LsqLimits, lsq_verdict
 from calib.sources import absolute_measurements
 from formats.absolute import AbsoluteSeries
 from formats.robot import Robot
@@ -57,31 +58,6 @@ class MethodUnsupportedError(CalibError, ValueError):
     """The method cannot estimate from these runs (an unknown name, mrac with several logs)."""
 
     exit_code = ExitCode.USAGE
-
-
-@dataclass(frozen=True)
-class LsqLimits:
-    """When a least-squares estimate counts as converged.
-
-    Attributes:
-        min_measurements: Fewest inlier absolute measurements (headings).
-        min_distance: Shortest total encoder-measured travel (m).
-        max_outlier_share: Largest share of the measurements flagged as outliers.
-        min_noise: Smallest heading noise (rad) of a real sensor (constant readings below).
-        max_interval: Widest 95 % interval of the ratio, ``(floor, share)`` as in
-            :class:`calib.estimate.EstimateLimits`.
-    """
-
-    min_measurements: int = 9
-    min_distance: float = 2.0
-    max_outlier_share: float = 0.5
-    min_noise: float = 1e-7
-    max_interval: tuple[float, float] = (4e-3, 0.5)
-
-    def interval_bound(self, ratio: float) -> float:
-        """Widest acceptable 95 % interval of the ratio (dimensionless)."""
-        floor, share = self.max_interval
-        return max(floor, share * abs(ratio - 1.0))
 
 
 @dataclass(frozen=True)
@@ -203,84 +179,6 @@ def supported_methods(run: RunLog, robot: Robot, series: AbsoluteSeries | None) 
     elif series is None and _has_sonar(run):
         out.append("lsq")  # the estimators give the verdict
     return tuple(out)
-
-
-def _heading_noise(est: LsqResult) -> float:
-    """Smallest heading noise of the fit (rad): the groups that are not distances."""
-    values = [v for k, v in est.noise.items() if not k.endswith(("lateral", "position"))]
-    return min(values) if values else math.nan
-
-
-def lsq_verdict(
-    est: LsqResult, distance: float, lim: LsqLimits | None = None
-) -> tuple[str | None, str]:
-    """The first least-squares verdict test that fails, ``(name, reason)``, or ``(None, "")``.
-
-    Tests, in order: ``measurements``, ``distance``, ``outlier_share``, ``ratio_determined``,
-    ``noise``, ``interval_width``.
-    """
-    lim = lim or LsqLimits()
-    n = est.n_measurements - est.n_outliers
-    total = est.n_measurements
-    width = est.ci95[1] - est.ci95[0]
-    bound = lim.interval_bound(est.ratio) if math.isfinite(est.ratio) else math.nan
-    crlb = est.crlb
-    why = next((m for m in est.refused if "ratio" in m), "no travel between them?")
-    tests: tuple[tuple[str, bool, str], ...] = (
-        (
-            "measurements",
-            n < lim.min_measurements,
-            (
-                f"too few measurements: {n} inlier measurements, at least "
-                f"{lim.min_measurements} needed"
-            ),
-        ),
-        (
-            "distance",
-            distance < lim.min_distance,
-            f"too short: {distance:.2f} m driven, at least {lim.min_distance:g} m needed",
-        ),
-        (
-            "outlier_share",
-            est.n_outliers > lim.max_outlier_share * max(total, 1),
-            (
-                f"mostly outliers: {est.n_outliers} of {total} measurements disagree with the "
-                f"model, at most {lim.max_outlier_share:.0%} accepted (wrong wall side or "
-                "sensor geometry in the robot file?)"
-            ),
-        ),
-        (
-            "ratio_determined",
-            not (
-                est.ratio_determined
-                and math.isfinite(est.sigma)
-                and math.isfinite(crlb)
-                and crlb > 0
-            ),
-            (
-                "ratio not determined: the measurements do not constrain the wheel diameter "
-                f"ratio ({why})"
-            ),
-        ),
-        (
-            "noise",
-            not _heading_noise(est) >= lim.min_noise,
-            "the headings show no noise at all (constant readings): no interval can be trusted",
-        ),
-        (
-            "interval_width",
-            not width <= bound,
-            (
-                f"interval too wide: the 95 % interval of the ratio is {width:.2g} wide, at "
-                f"most {bound:.2g} accepted (the larger of {lim.max_interval[0]:g} and "
-                f"{lim.max_interval[1]:g} x |ratio - 1|); drive a longer run"
-            ),
-        ),
-    )
-    for name, failed, reason in tests:
-        if failed:
-            return name, reason
-    return None, ""
 
 
 def _lsq_backend(
