@@ -149,7 +149,8 @@ def identify_drives(run: RunLog, robot: Robot) -> DriveFit:
             separate the gain from friction and to see the time constant).
     """
     u = drive_inputs(run, robot)
-    assert run.commands is not None
+    if run.commands is None:  # drive_inputs refuses a run without commands already
+        raise CalibError("no wheel commands in the log: the drives cannot be identified")
     spread = np.ptp(run.commands, axis=0) / np.maximum(np.abs(run.commands).max(axis=0), 1e-12)
     if np.any(spread < _MIN_EXCITATION):
         raise CalibError(

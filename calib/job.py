@@ -283,6 +283,15 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
                 load_run(log, description, job.progress, checks=job.checks, strict=job.strict)
             )
     read_notes = tuple(" ".join(str(w.message).split()) for w in caught)
+    seen: dict[str, Path] = {}
+    for log, run in zip(job.logs, runs, strict=True):
+        sha = run.metadata.sha256 or ""
+        if sha and sha in seen:
+            raise CalibError(
+                f"{log}: the same log as {seen[sha]} (same sha256): pooling a run twice would "
+                "halve its variance for nothing"
+            )
+        seen[sha] = log
     robots = [description for description, _ in resolved]
     if job.method in ("all", "auto"):
         series = _series(runs[0], robot)
@@ -290,8 +299,13 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
     if job.method == "all":
         names = supported
     elif job.method == "auto":
-        # The paper's method for one sonar wall run; the least squares for anything else.
-        sonar = series is None or series.sensor == "sonar"
+        # The paper's method for one sonar wall run; the least squares for anything else:
+        # a run that carries another heading source (or names one) is never silently
+        # estimated from its sonars when that source gives nothing (lsq says why).
+        named = robot.heading.topic is not None or any(
+            c is not None for c in (runs[0].scan, runs[0].imu, runs[0].reference)
+        )
+        sonar = not named and (series is None or series.sensor == "sonar")
         names = ("mrac",) if sonar and "mrac" in supported and not job.more_logs else ("lsq",)
     else:
         names = (job.method,)

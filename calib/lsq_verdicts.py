@@ -7,7 +7,12 @@ from dataclasses import dataclass
 
 from calib.lsq_runs import LsqResult
 
-__all__ = ["LsqLimits", "lsq_verdict"]
+__all__ = ["ODOMETRY_NOISE", "LsqLimits", "lsq_verdict", "lsq_warnings"]
+
+
+ODOMETRY_NOISE = 1e-4
+"""Heading noise (rad) below which a pose or odometry reference that agrees with the nominal
+geometry is suspected of being the wheels' own dead reckoning."""
 
 
 @dataclass(frozen=True)
@@ -17,7 +22,10 @@ class LsqLimits:
     Attributes:
         min_measurements: Fewest inlier absolute measurements (headings).
         min_distance: Shortest total encoder-measured travel (m).
-        max_outlier_share: Largest share of the measurements flagged as outliers.
+        max_outlier_share: Largest share of the measurements flagged as outliers (a time
+            offset between the heading source and the encoders, a wrong mounting or wall
+            side show as many); above ``warn_outlier_share`` the estimate gets a warning.
+        warn_outlier_share: Share of outliers above which the estimate gets a warning.
         min_noise: Smallest heading noise (rad) of a real sensor (constant readings below).
         max_interval: Widest 95 % interval of the ratio, ``(floor, share)`` as in
             :class:`calib.estimate.EstimateLimits`.
@@ -25,7 +33,8 @@ class LsqLimits:
 
     min_measurements: int = 9
     min_distance: float = 2.0
-    max_outlier_share: float = 0.5
+    max_outlier_share: float = 0.25
+    warn_outlier_share: float = 0.1
     min_noise: float = 1e-7
     max_interval: tuple[float, float] = (4e-3, 0.5)
 
@@ -47,7 +56,8 @@ def lsq_verdict(
     """The first least-squares verdict test that fails, ``(name, reason)``, or ``(None, "")``.
 
     Tests, in order: ``measurements``, ``distance``, ``outlier_share``, ``ratio_determined``,
-    ``noise``, ``interval_width``.
+    ``heading_sign`` (a negative estimated wheelbase: the heading reference turns against the
+    encoders), ``noise``, ``interval_width``.
     """
     lim = lim or LsqLimits()
     n = est.n_measurements - est.n_outliers
@@ -74,9 +84,10 @@ def lsq_verdict(
             "outlier_share",
             est.n_outliers > lim.max_outlier_share * max(total, 1),
             (
-                f"mostly outliers: {est.n_outliers} of {total} measurements disagree with the "
-                f"model, at most {lim.max_outlier_share:.0%} accepted (wrong wall side or "
-                "sensor geometry in the robot file?)"
+                f"too many outliers: {est.n_outliers} of {total} measurements disagree with "
+                f"the model, at most {lim.max_outlier_share:.0%} accepted (a time offset "
+                "between the heading source and the encoders, a wrong wall side or sensor "
+                "geometry in the robot file?)"
             ),
         ),
         (
@@ -90,6 +101,16 @@ def lsq_verdict(
             (
                 "ratio not determined: the measurements do not constrain the wheel diameter "
                 f"ratio ({why})"
+            ),
+        ),
+        (
+            "heading_sign",
+            est.wheelbase is not None and not est.wheelbase > 0,
+            (
+                "the heading reference turns against the encoders (estimated wheelbase "
+                f"{est.wheelbase if est.wheelbase is not None else math.nan:.3g} m): an IMU "
+                "mounted upside down (robot file key imu.roll), a mirrored pose frame, or "
+                "swapped wheels"
             ),
         ),
         (
@@ -111,3 +132,38 @@ def lsq_verdict(
         if failed:
             return name, reason
     return None, ""
+
+
+def lsq_warnings(
+    est: LsqResult, recorded_ratio: float, lim: LsqLimits | None = None
+) -> tuple[str, ...]:
+    """Remarks that make a converged least-squares estimate less trustworthy.
+
+    - More than ``warn_outlier_share`` outliers (and at least 10): a time offset or a
+      mounting error shows so.
+    - A pose or odometry reference whose heading noise is below :data:`ODOMETRY_NOISE` rad
+      and whose ratio equals the gains in force (``recorded_ratio``) within 3 sigma (and
+      wheelbase, when estimated, the nominal): it may be the wheels' own dead reckoning,
+      which calibrates the encoders against themselves.
+    """
+    lim = lim or LsqLimits()
+    out = []
+    total = max(est.n_measurements, 1)
+    if est.n_outliers >= 10 and est.n_outliers > lim.warn_outlier_share * total:
+        out.append(
+            f"{est.n_outliers} of {est.n_measurements} measurements are outliers "
+            f"({est.n_outliers / total:.0%}): check the time alignment of the heading source "
+            "with the encoders and the sensor mounting in the robot file"
+        )
+    quiet = _heading_noise(est) < ODOMETRY_NOISE
+    reference = set(est.sensors) & {"pose", "odometry"}
+    same = math.isfinite(est.ratio) and abs(est.ratio - recorded_ratio) < 3.0 * est.sigma
+    if quiet and reference and same:
+        out.append(
+            f"the heading reference ({', '.join(sorted(reference))}) agrees with the wheel "
+            f"encoders' own dead reckoning to {_heading_noise(est):.1g} rad: is it the wheel "
+            "odometry? A reference must be independent of the wheels (motion capture, scan "
+            "matching)"
+        )
+    return tuple(out)
+

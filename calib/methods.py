@@ -27,13 +27,15 @@ import numpy as np
 
 from calib.errors import CalibError, ExitCode
 from calib.estimate import Estimate, EstimateLimits, estimate_gains
+from calib.extract import recorded_p
 from calib.lsq_model import run_data
 from calib.lsq_runs import WHEELBASE_REFUSED, LsqResult, estimate_lsq_runs
-from calib.lsq_verdicts import LsqLimits, lsq_verdict
+from calib.lsq_verdicts import LsqLimits, lsq_verdict, lsq_warnings
 from calib.sources import absolute_measurements
 from formats.absolute import AbsoluteSeries
 from formats.robot import Robot
 from formats.run import RunLog
+from replay.mrac import gain_from_p
 
 __all__ = [
     "METHODS",
@@ -212,6 +214,11 @@ def _bound_only(
         return CalibError(f"no Cramér-Rao bound: {err}")
 
 
+def _recorded_ratio(run: RunLog, robot: Robot) -> float:
+    """``c_right / c_left`` in force when the run began (the log's gains, else the robot's)."""
+    return float(gain_from_p(float(recorded_p(run, robot)[0])))
+
+
 def _noise_names(noise: dict[str, float]) -> tuple[tuple[str, float], ...]:
     """``"sonar heading"`` -> ``heading_rad`` (the sensor kept when several are pooled)."""
     sensors = {name.split(" ")[0] for name in noise}
@@ -241,6 +248,7 @@ def _lsq_result(
     failed, reason = lsq_verdict(lsq, distance)
     # A straight run cannot tell the wheelbase: that is expected, not a remark on the ratio.
     notes = tuple(m for m in lsq.refused if m != WHEELBASE_REFUSED)
+    notes += lsq_warnings(lsq, _recorded_ratio(runs[0], robots[0]))
     return MethodResult(
         method="lsq",
         c_left=1.0,
@@ -337,6 +345,11 @@ def run_methods(
         raise MethodUnsupportedError(
             f"mrac estimates one run at a time, got {len(runs)} logs; pool several logs "
             "with --method lsq"
+        )
+    if "mrac" in names and not _has_sonar(runs[0]):
+        raise MethodUnsupportedError(
+            "mrac replays the paper's law on the two side sonars, and this log has no sonar "
+            "readings: use --method lsq (or auto)"
         )
     lsq: LsqResult | CalibError
     if "lsq" in names:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import replace
 
 import pytest
@@ -13,6 +12,7 @@ from typer.testing import CliRunner
 from calib.cli.main import app
 from calib.errors import ExitCode
 from formats.gains import method_name, read_gains, write_gains
+from tests.calib.conftest import simulate_wall, write_log
 from tests.formats.test_gains import GAINS
 
 runner = CliRunner()
@@ -108,11 +108,24 @@ def test_several_logs_need_lsq(wall_log, method):
     assert "Traceback" not in result.output
 
 
-def test_several_logs_default_to_the_pooled_lsq(wall_log):
-    result, doc = _json(["estimate", str(wall_log), str(wall_log), "--json"])
+@pytest.fixture(scope="module")
+def second_log(tmp_path_factory):
+    """Another 8 m run of the same robot (another seed)."""
+    return write_log(simulate_wall(1.004, seed=12), tmp_path_factory.mktemp("second"), "b.csv")
+
+
+def test_several_logs_default_to_the_pooled_lsq(wall_log, second_log):
+    result, doc = _json(["estimate", str(wall_log), str(second_log), "--json"])
     assert result.exit_code == ExitCode.OK, result.output
     assert doc["method"] == "lsq"
     assert len(doc["sources"]) == 2
+
+
+def test_the_same_log_twice_is_not_pooled(wall_log):
+    result = runner.invoke(app, ["estimate", str(wall_log), str(wall_log)])
+    assert result.exit_code == ExitCode.INVALID_INPUT
+    assert "the same log as" in result.stderr
+    assert result.stderr.count("\n") == 1
 
 
 def test_the_default_method_is_mrac_on_a_sonar_wall_run(wall_log):
@@ -121,19 +134,23 @@ def test_the_default_method_is_mrac_on_a_sonar_wall_run(wall_log):
     assert doc["method"] == "mrac"
 
 
-def test_several_logs_with_lsq_pool_into_one_estimate(wall_log, tmp_path):
-    """Two logs, one estimate: the same run twice gives the single run's ratio with its sigma
-    shrunk by sqrt(2) (twice the Fisher information of the shared ratio)."""
-    one = runner.invoke(app, ["estimate", str(wall_log), "--method", "lsq", "--json"])
-    two = runner.invoke(
-        app, ["estimate", str(wall_log), str(wall_log), "--method", "lsq", "--json"]
+def test_several_logs_with_lsq_pool_into_one_estimate(wall_log, second_log):
+    """Two runs of one robot, one estimate: the Fisher information of the shared ratio adds,
+    so the pooled sigma is ``(1/s_a^2 + 1/s_b^2)^-1/2`` and the estimate the
+    inverse-variance weighted mean of the two. Approximately: the pooled fit estimates one
+    noise level per measurement kind from both runs' residuals, where each run alone used
+    its own, which reweights the runs (here by about 6 %; the library test of pooling,
+    tests/calib/test_lsq_pooling.py, allows the same 10 %)."""
+    a, b, both = (
+        json.loads(runner.invoke(app, ["estimate", *logs, "--method", "lsq", "--json"]).stdout)
+        for logs in ([str(wall_log)], [str(second_log)], [str(wall_log), str(second_log)])
     )
-    assert one.exit_code == two.exit_code == ExitCode.OK, two.output
-    a, b = json.loads(one.stdout), json.loads(two.stdout)
-    assert b["ratio"] == pytest.approx(a["ratio"], abs=1e-9)
-    half_a = a["ci95"][1] - a["ci95"][0]
-    half_b = b["ci95"][1] - b["ci95"][0]
-    assert half_b == pytest.approx(half_a / math.sqrt(2.0), rel=0.03)
+    wa, wb = a["sigma"] ** -2, b["sigma"] ** -2
+    assert both["sigma"] == pytest.approx((wa + wb) ** -0.5, rel=0.1)
+    weighted = (wa * a["ratio"] + wb * b["ratio"]) / (wa + wb)
+    assert abs(both["ratio"] - weighted) < 0.25 * both["sigma"]
+    assert both["ci95"][0] < TRUE_RATIO + 4 * both["sigma"]
+    assert both["ci95"][1] > TRUE_RATIO - 4 * both["sigma"]
 
 
 def test_logs_of_robots_with_another_geometry_are_not_pooled(wall_log, tmp_path):
