@@ -24,8 +24,9 @@ is the sonar model of :mod:`calib.crlb`. Measurements by series kind (nuisance i
   sensor yaw; Y measured along the wall, ``theta`` relative to it);
 - ``heading`` [``theta_0``]: yaw ``theta`` in a fixed frame (the frame's yaw is in
   ``theta_0``);
-- ``gyro`` [``theta_0``, ``b_g``]: ``theta + b_g (t - t_1)``, ``b_g`` a constant rate bias
-  (rad/s), ``t_1`` the first measurement's time;
+- ``gyro`` [``b_g``]: the increments of the integrated yaw between consecutive
+  measurements, ``theta(t_k) - theta(t_{k-1}) + b_g (t_k - t_{k-1})``, ``b_g`` a constant rate
+  bias (rad/s); ``theta_0`` drops out of the differences (see *Gyro* below);
 - ``pose`` without a position [``theta_0``]: as ``heading``;
 - ``pose`` with a position [``theta_0``, ``x_0``, ``y_0``, ``beta``]: yaw ``theta + beta``
   and position ``(x_0 + X, y_0 + Y)``. Yaw and position share the fixed frame, so the
@@ -36,11 +37,28 @@ is the sonar model of :mod:`calib.crlb`. Measurements by series kind (nuisance i
 Every prediction is interpolated linearly between the encoder samples at the measurement
 times. The Jacobian is analytic (the chord factor's derivative included).
 
-Noise: each measurement's error is taken as independent Gaussian, its per-sample sigma a
-relative weight. An integrated gyro's angle random walk is correlated from sample to sample;
-a gyro series whose residuals are dominated by it gets too narrow an interval (not modelled
-here). Without positions ``mu`` is fixed at 1, so a reported wheelbase ``b_nom / g`` assumes
-the nominal mean diameter (the heading fixes only ``r / b``).
+Noise: each measurement's error is taken as Gaussian, its per-sample sigma a relative
+weight; errors are independent except within a gyro series. Without positions ``mu`` is
+fixed at 1, so a reported wheelbase ``b_nom / g`` assumes the nominal mean diameter (the
+heading fixes only ``r / b``).
+
+Gyro. The yaw of a gyro series is ``psi_k = sum_j (omega_j + omega_{j-1}) dt_j / 2``
+(trapezoid rule, :func:`replay.imu.gyro_yaw`) of rates ``omega_j`` with white noise
+``n_j`` (sd ``s``, rad/s). Its error ``sum_j (n_j + n_{j-1}) dt_j / 2`` is a random walk:
+fitted as a heading with white noise, the residuals are strongly correlated and the
+interval far too narrow. The increments ``dpsi_k = psi_k - psi_{k-1}`` have the errors
+``e_k = (n_k + n_{k-1}) dt_k / 2``: variance ``s^2 dt^2 / 2``, covariance ``s^2 dt^2 / 4``
+with the neighbour and none beyond, a moving average of order one (MA(1), correlation
+``rho = 1/2`` at lag one). The model's own heading ``theta`` carries the encoders'
+quantisation, an error ``u_k`` bounded in level and about white, which adds
+``u_k - u_{k-1}`` to the increments: again MA(1), ``rho = -1/2``. Their sum is MA(1) with
+``-1/2 <= rho <= 1/2``, its covariance tridiagonal ``sigma^2 [1, rho]``; the estimator
+(:mod:`calib.pooling`) estimates ``rho`` from the residuals and whitens each gyro block by
+the banded Cholesky factor of that matrix (generalised least squares), so the fit is the
+maximum-likelihood one and the information ``J^T Sigma^-1 J`` is honest for either noise.
+A block's predictions are therefore the increments: the predicted heading differenced,
+the Jacobian differenced, the bias column ``dt_k``; the weight of an increment is its
+step over the median step times the RMS of its two samples' sigmas.
 """
 
 from __future__ import annotations
@@ -69,6 +87,7 @@ __all__ = [
 _MAD = 1.482602218505602  # 1 / Phi^-1(3/4): MAD to sigma for Gaussian noise
 _TINY = 1e-12  # floor of a noise sigma (rad or m): noise-free synthetic inputs
 N_GLOBAL = 3  # delta, g, mu
+GYRO_WINDOW = 0.2  # s: span of one gyro increment (module docstring, *Gyro*)
 
 
 class RunDataError(WallRunDataError):
@@ -219,7 +238,7 @@ def nuisance_names(data: RunData) -> tuple[str, ...]:
     if data.kind == "wall":
         return ("theta0", "d0", "beta")
     if data.kind == "gyro":
-        return ("theta0", "gyro_bias")
+        return ("gyro_bias",)
     if data.kind == "pose" and data.has_position:
         return ("theta0", "x0", "y0", "beta")
     return ("theta0",)
@@ -230,8 +249,9 @@ class Block:
     """Predictions of one measured quantity of a run and their Jacobian.
 
     Attributes:
-        quantity: ``heading``, ``gyro`` (a gyro series' heading), ``lateral`` or
-            ``position`` (x values then y values).
+        quantity: ``heading``, ``gyro`` (a gyro series' heading increments between
+            consecutive measurements, MA(1) correlated), ``lateral`` or ``position`` (x
+            values then y values).
         measured: Measured values (rad or m), shape ``(m,)``.
         weight: Relative standard deviations (rad or m), shape ``(m,)``.
         predicted: Predicted values, shape ``(m,)``.
@@ -295,6 +315,39 @@ def _travel_xy(
     )
 
 
+def _gyro_block(
+    data: RunData, theta: FloatArray, jac: FloatArray, bias: float, bias_col: int
+) -> Block:
+    """The increments of a gyro series over windows (module docstring, *Gyro*): rad."""
+    pick = gyro_windows(data.meas_time)
+    dt = np.diff(data.meas_time[pick])
+    d_jac = np.diff(jac[pick], axis=0)
+    d_jac[:, bias_col] = dt
+    sig = data.heading_sigma[pick]
+    spread = np.sqrt(0.5 * (sig[1:] ** 2 + sig[:-1] ** 2))
+    typical = max(float(np.median(dt)), _TINY)
+    weight = spread * np.sqrt(np.maximum(dt, 1e-3 * typical) / typical)
+    pred = np.diff(theta[pick]) + bias * dt
+    measured = np.diff(data.heading[pick])
+    return Block("gyro", measured, np.maximum(weight, _TINY), pred, d_jac)
+
+
+def gyro_windows(meas_time: ArrayLike, window: float | None = None) -> IntArray:
+    """Indices of the measurements that bound the gyro windows (rows, increasing).
+
+    The first measurement, then the first at or after each further multiple of ``window``
+    (s; None: :data:`GYRO_WINDOW`) from it; at least the first and the last.
+    """
+    width = GYRO_WINDOW if window is None else window
+    t = np.asarray(meas_time, dtype=np.float64)
+    edges = t[0] + width * np.arange(int((t[-1] - t[0]) // width) + 1)
+    pick = np.unique(np.searchsorted(t, edges - 1e-9 * width))
+    pick = pick[pick < t.size]
+    if pick.size < 2:
+        pick = np.array([0, t.size - 1])
+    return np.asarray(pick, dtype=np.int64)
+
+
 def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     """Predicted measurements of one run and their Jacobian.
 
@@ -316,7 +369,7 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     nuis = dict(zip(names, (float(v) for v in x[N_GLOBAL:]), strict=True))
     col = {name: N_GLOBAL + j for j, name in enumerate(names)}
     e, tt = data.encoder_heading, data.travel_sum
-    theta = nuis["theta0"] + g * (e + delta * tt)
+    theta = nuis.get("theta0", 0.0) + g * (e + delta * tt)
     d_theta = np.zeros((data.time.size, 4))  # over delta, g, mu, theta0
     d_theta[:, 0], d_theta[:, 1], d_theta[:, 3] = g * tt, e + delta * tt, 1.0
     i, w = _interp(data)
@@ -329,7 +382,8 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     def local(jac4: FloatArray) -> FloatArray:
         out = np.zeros((jac4.shape[0], p))
         out[:, :N_GLOBAL] = jac4[:, :N_GLOBAL]
-        out[:, col["theta0"]] = jac4[:, 3]
+        if "theta0" in col:
+            out[:, col["theta0"]] = jac4[:, 3]
         return out
 
     th_m = at(theta)
@@ -338,13 +392,10 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     if "beta" in col:
         jac_h[:, col["beta"]] = 1.0
     heading_pred = th_m + beta
-    quantity = "heading"
     if data.kind == "gyro":
-        quantity = "gyro"
-        since = data.meas_time - data.meas_time[0]
-        heading_pred = heading_pred + nuis["gyro_bias"] * since
-        jac_h[:, col["gyro_bias"]] = since
-    blocks = [Block(quantity, data.heading, data.heading_sigma, heading_pred, jac_h)]
+        blocks = [_gyro_block(data, th_m, jac_h, nuis["gyro_bias"], col["gyro_bias"])]
+    else:
+        blocks = [Block("heading", data.heading, data.heading_sigma, heading_pred, jac_h)]
     if data.kind == "wall" and data.lateral is not None and data.lateral_sigma is not None:
         _, y, _, d_y = _travel_xy(data, theta, d_theta, (delta, g, mu))
         m, face = data.mount_offset, theta + beta

@@ -52,6 +52,7 @@ from calib.pooling import (
     group_sigmas,
     information_inverse,
     layout,
+    ma1_correlations,
     stack,
     start_vector,
     weighted_jacobian,
@@ -141,19 +142,26 @@ class _Fit:
     dof: int
 
 
+def _settled(old: FloatArray, new: FloatArray) -> bool:
+    """Whether the gyro correlations changed the long-run factors ``1 + 2 rho`` by < 1 %."""
+    a, b = 1.0 + 2.0 * old, 1.0 + 2.0 * new
+    return bool(np.all(np.abs(a - b) <= np.maximum(0.01 * np.maximum(a, b), 1e-6)))
+
+
 def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float) -> _Fit:
     x = start_vector(runs, lay)
     st = stack(runs, lay, x)
+    rho = st.rho
     sig = group_sigmas(st)
     for _ in range(8):
         scale = sig
 
-        def fun(z: FloatArray, s: FloatArray = scale) -> FloatArray:
-            now = stack(runs, lay, z)
+        def fun(z: FloatArray, s: FloatArray = scale, c: FloatArray = rho) -> FloatArray:
+            now = stack(runs, lay, z, c)
             return np.asarray(now.residual / s[now.group], dtype=np.float64)
 
-        def jac(z: FloatArray, s: FloatArray = scale) -> FloatArray:
-            now = stack(runs, lay, z)
+        def jac(z: FloatArray, s: FloatArray = scale, c: FloatArray = rho) -> FloatArray:
+            now = stack(runs, lay, z, c)
             return np.asarray(now.jac / s[now.group][:, None], dtype=np.float64)
 
         sol = optimize.least_squares(
@@ -161,10 +169,11 @@ def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float)
             xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=200,
         )  # fmt: skip
         x = np.asarray(sol.x, dtype=np.float64)
-        st = stack(runs, lay, x)
+        new_rho = ma1_correlations(runs, stack(runs, lay, x, rho))
+        st = stack(runs, lay, x, new_rho)
         new = group_sigmas(st)
-        done = bool(np.all(np.abs(new - sig) <= 0.01 * sig))
-        sig = new
+        done = bool(np.all(np.abs(new - sig) <= 0.01 * sig)) and _settled(rho, new_rho)
+        sig, rho = new, new_rho
         if done:
             break
     inlier = np.abs(st.residual) <= threshold * sig[st.group]

@@ -6,6 +6,22 @@ global vector is ``[delta, g?, mu?, run_0 nuisance, run_1 nuisance, ...]``; a fi
 ``mu`` is 1 and a fixed gyro bias 0. Measurements are grouped for their noise by sensor and
 quantity (``"sonar heading"``, ``"sonar lateral"``, ``"imu gyro"``, ``"pose position"``):
 each group has one unknown noise scale, shared by the runs.
+
+Correlated rows. A gyro block (the increments of an integrated yaw, see *Gyro* in
+:mod:`calib.lsq_model`) has MA(1) errors: covariance ``sigma^2 T(rho)``, ``T`` tridiagonal
+with 1 on the diagonal and ``rho`` (``-1/2 <= rho <= 1/2``) beside it. :func:`stack` whitens
+such a block by the banded Cholesky factor ``T = L L^T``: rows ``L^-1 r`` and ``L^-1 J``
+are independent with variance ``sigma^2``, so the group scales, the Huber fit, the outlier
+test and the information ``J^T T^-1 J / sigma^2`` work on them unchanged (generalised least
+squares). :func:`ma1_correlations` estimates ``rho`` per run by maximum likelihood from the
+block's unwhitened residuals (``Stacked.raw``): with ``rho = theta / (1 + theta^2)`` (the
+moving average ``e_k = u_k + theta u_{k-1}`` of white ``u``), the profile likelihood
+``m log(r^T T^-1 r / m) + log det T`` is minimised over ``-1 <= theta <= 1``. Maximum
+likelihood rather than the lag-one moment matters near ``rho = -1/2`` (encoder quantisation
+dominating the increments): there the long-run variance ``(1 + 2 rho) sigma^2``, which sets
+the ratio's and wheelbase's precision, is a small difference that the moment estimate
+(error ``~ m^-1/2`` in ``rho``) would swamp, while ``theta``'s maximum-likelihood error
+shrinks with ``1 + theta``.
 """
 
 from __future__ import annotations
@@ -15,6 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import linalg, optimize
 
 from calib.lsq_model import (
     N_GLOBAL,
@@ -32,6 +49,7 @@ __all__ = [
     "group_sigmas",
     "information_inverse",
     "layout",
+    "ma1_correlations",
     "stack",
     "start_vector",
     "weighted_jacobian",
@@ -101,6 +119,8 @@ class Stacked:
         run: Run index of each row.
         weight: Relative weight of each row (rad or m).
         rel: The row's weight over its group's median weight (dimensionless).
+        raw: ``residual`` before the whitening of correlated blocks (rad or m).
+        rho: Per run, the lag-one correlation its gyro block was whitened with (0: none).
     """
 
     residual: FloatArray
@@ -110,17 +130,40 @@ class Stacked:
     run: IntArray
     weight: FloatArray
     rel: FloatArray
+    raw: FloatArray
+    rho: FloatArray
 
 
-def stack(runs: Sequence[RunData], lay: Layout, x: ArrayLike) -> Stacked:
+RHO_MAX = 0.5  # |rho| of an MA(1) process
+
+
+def _ma1_factor(rho: float, m: int) -> FloatArray:
+    """Banded lower Cholesky factor of ``T(rho)`` (size ``m``), ``scipy.linalg`` layout."""
+    ab = np.empty((2, m))
+    ab[0], ab[1] = 1.0, rho
+    return np.asarray(linalg.cholesky_banded(ab, lower=True), dtype=np.float64)
+
+
+def _whiten(factor: FloatArray, values: FloatArray) -> FloatArray:
+    """``L^-1 values`` for the banded factor ``L`` (rows of ``values``)."""
+    return np.asarray(linalg.solve_banded((1, 0), factor, values), dtype=np.float64)
+
+
+def stack(
+    runs: Sequence[RunData], lay: Layout, x: ArrayLike, rho: ArrayLike | None = None
+) -> Stacked:
     """Weighted residuals and Jacobian of every run at the pooled vector ``x``.
 
     Each row is divided by its relative weight over the median weight of its group, so a
-    group's noise scale is in the group's own units (rad or m).
+    group's noise scale is in the group's own units (rad or m). A run's gyro block is then
+    whitened with its lag-one correlation ``rho[run]`` (module docstring; None: all 0).
     """
     z = np.asarray(x, dtype=np.float64)
+    corr = np.zeros(len(runs)) if rho is None else np.asarray(rho, dtype=np.float64)
     res, jacs, group, run, wts = [], [], [], [], []
+    spans: list[tuple[int, int, float]] = []
     names: list[str] = []
+    rows = 0
     for r, data in enumerate(runs):
         cols = lay.columns[r]
         for block in run_model(data, lay.local(r, z)):
@@ -135,21 +178,68 @@ def stack(runs: Sequence[RunData], lay: Layout, x: ArrayLike) -> Stacked:
             wts.append(block.weight)
             group.append(np.full(block.measured.size, names.index(key)))
             run.append(np.full(block.measured.size, r))
+            if block.quantity == "gyro" and corr[r] != 0.0:
+                spans.append((rows, rows + block.measured.size, float(corr[r])))
+            rows += block.measured.size
     g_all = np.concatenate(group)
     w_all = np.concatenate(wts)
     rel = np.empty_like(w_all)
     for j in range(len(names)):
         mine = g_all == j
         rel[mine] = w_all[mine] / float(np.median(w_all[mine]))
+    raw = np.concatenate(res) / rel
+    residual, jac = raw.copy(), np.vstack(jacs) / rel[:, None]
+    for start, stop, value in spans:
+        factor = _ma1_factor(value, stop - start)
+        residual[start:stop] = _whiten(factor, raw[start:stop])
+        jac[start:stop] = _whiten(factor, jac[start:stop])
     return Stacked(
-        residual=np.concatenate(res) / rel,
-        jac=np.vstack(jacs) / rel[:, None],
+        residual=residual,
+        jac=jac,
         group=g_all,
         groups=tuple(names),
         run=np.concatenate(run),
         weight=w_all,
         rel=rel,
+        raw=raw,
+        rho=corr.copy(),
     )
+
+
+def _ma1_rho(r: FloatArray) -> float:
+    """Maximum-likelihood lag-one correlation of MA(1) residuals ``r`` (module docstring)."""
+    m = r.size
+
+    def profile(theta: float) -> float:
+        factor = _ma1_factor(theta / (1.0 + theta * theta), m)
+        w = _whiten(factor, r)
+        return m * math.log(max(float(w @ w), 1e-300) / m) + 2.0 * float(
+            np.log(factor[0]).sum()
+        )
+
+    sol = optimize.minimize_scalar(profile, bounds=(-1.0, 1.0), method="bounded",
+                                   options={"xatol": 1e-6})  # fmt: skip
+    theta = float(sol.x)
+    best = min((profile(t), t) for t in (-1.0, theta, 1.0))[1]  # the ends are admissible
+    return best / (1.0 + best * best)
+
+
+def ma1_correlations(runs: Sequence[RunData], st: Stacked) -> FloatArray:
+    """Per run, the lag-one correlation of its gyro block's errors (0 for other runs).
+
+    From the unwhitened residuals ``st.raw``, winsorised at four robust sigmas (outliers),
+    by maximum likelihood (module docstring); ``-1/2 <= rho <= 1/2``.
+    """
+    out = np.zeros(len(runs))
+    gyro = np.array([name.endswith(" gyro") for name in st.groups])[st.group]
+    for r in range(len(runs)):
+        mine = gyro & (st.run == r)
+        if int(mine.sum()) < 3:
+            continue
+        raw = st.raw[mine]
+        limit = 4.0 * robust_sigma(raw)
+        out[r] = _ma1_rho(np.clip(raw - float(np.median(raw)), -limit, limit))
+    return out
 
 
 def start_vector(runs: Sequence[RunData], lay: Layout) -> FloatArray:
