@@ -5,7 +5,10 @@ pooled vector of :mod:`calib.pooling`, ``W`` the inverse noise variances (each s
 relative weight scaled to the group's noise); the bound of a parameter is the diagonal of
 ``F^-1`` with every other estimated parameter estimated jointly. ``q = (1 + delta) /
 (1 - delta)`` gets ``dq/ddelta = 2 / (1 - delta)^2``, the wheelbase ``b_nom mu / g`` the
-delta method.
+delta method. A gyro run's increments (:mod:`calib.lsq_model`, *Gyro*) are taken with the
+rate noise alone (``G``: independent windows), its noise the standard deviation of the yaw
+increment over a window of median length (rad; ``s sqrt(W)`` for a white rate noise of
+density ``s`` rad/s/sqrt(Hz) and windows of ``W`` s).
 """
 
 from __future__ import annotations

@@ -44,21 +44,29 @@ heading fixes only ``r / b``).
 
 Gyro. The yaw of a gyro series is ``psi_k = sum_j (omega_j + omega_{j-1}) dt_j / 2``
 (trapezoid rule, :func:`replay.imu.gyro_yaw`) of rates ``omega_j`` with white noise
-``n_j`` (sd ``s``, rad/s). Its error ``sum_j (n_j + n_{j-1}) dt_j / 2`` is a random walk:
-fitted as a heading with white noise, the residuals are strongly correlated and the
-interval far too narrow. The increments ``dpsi_k = psi_k - psi_{k-1}`` have the errors
-``e_k = (n_k + n_{k-1}) dt_k / 2``: variance ``s^2 dt^2 / 2``, covariance ``s^2 dt^2 / 4``
-with the neighbour and none beyond, a moving average of order one (MA(1), correlation
-``rho = 1/2`` at lag one). The model's own heading ``theta`` carries the encoders'
-quantisation, an error ``u_k`` bounded in level and about white, which adds
-``u_k - u_{k-1}`` to the increments: again MA(1), ``rho = -1/2``. Their sum is MA(1) with
-``-1/2 <= rho <= 1/2``, its covariance tridiagonal ``sigma^2 [1, rho]``; the estimator
-(:mod:`calib.pooling`) estimates ``rho`` from the residuals and whitens each gyro block by
-the banded Cholesky factor of that matrix (generalised least squares), so the fit is the
-maximum-likelihood one and the information ``J^T Sigma^-1 J`` is honest for either noise.
-A block's predictions are therefore the increments: the predicted heading differenced,
-the Jacobian differenced, the bias column ``dt_k``; the weight of an increment is its
-step over the median step times the RMS of its two samples' sigmas.
+(sd ``s``, rad/s). Its error is a random walk: fitted as a heading with white noise, the
+residuals are strongly correlated and the interval far too narrow. So a gyro series is
+fitted by its increments over windows (:func:`gyro_windows`, at least :data:`GYRO_WINDOW`
+= 0.2 s): ``psi(t_k) - psi(t_{k-1})`` against ``theta(t_k) - theta(t_{k-1}) + b_g dt_k``,
+the Jacobian differenced likewise (``theta_0`` drops out, the bias column is ``dt_k``).
+Three error sources, each with a known covariance pattern over the ``m`` windows:
+
+- ``G``: the rate noise, ``s^2 dt_k`` per window, independent between windows (the
+  trapezoid couples neighbours only through one message, ``dt / (4 W)`` relative);
+  diagonal ``dt_k / median(dt)``;
+- ``Q``: the encoders' rounding (the model's own ``theta`` comes from whole ticks). A
+  wheel's rounding error is a fresh, about uniform value whenever it turned during a
+  window and unchanged otherwise, so its contribution to an increment is ``new - old``:
+  per wheel 2 on the diagonal of each window it turned in and -1 between two consecutive
+  such windows (``Q`` the sum over both wheels; ``(pi d / N)^2 / (12 b^2)`` units);
+- ``D``: any other level error at the window ends (filtering of the rate, sub-tick motion
+  while the ticks stand still): white in level, so 2 on the diagonal and -1 beside it.
+
+The error covariance is ``sigma^2 (lam_G G + lam_Q Q + lam_D D)``, weights summing to 1;
+:mod:`calib.pooling` estimates them by maximum likelihood and whitens the block
+(generalised least squares), so the information ``J^T S^-1 J`` is that of this model. A
+gyro series' per-sample sigmas are not used (the covariance replaces them). A series
+longer than :data:`MAX_GYRO_WINDOWS` windows gets wider windows (the covariance is dense).
 """
 
 from __future__ import annotations
@@ -87,7 +95,8 @@ __all__ = [
 _MAD = 1.482602218505602  # 1 / Phi^-1(3/4): MAD to sigma for Gaussian noise
 _TINY = 1e-12  # floor of a noise sigma (rad or m): noise-free synthetic inputs
 N_GLOBAL = 3  # delta, g, mu
-GYRO_WINDOW = 0.2  # s: span of one gyro increment (module docstring, *Gyro*)
+GYRO_WINDOW = 0.2  # s: shortest span of one gyro increment (module docstring, *Gyro*)
+MAX_GYRO_WINDOWS = 1000  # windows of one gyro series at most (dense covariance)
 
 
 class RunDataError(WallRunDataError):
@@ -149,6 +158,9 @@ class RunData:
     _cum: tuple[FloatArray, FloatArray, FloatArray, FloatArray] = field(
         init=False, repr=False, compare=False
     )
+    _gyro: tuple[IntArray, FloatArray, FloatArray] | None = field(
+        init=False, repr=False, compare=False, default=None
+    )
 
     def __post_init__(self) -> None:
         """Copy, freeze and check the arrays."""
@@ -173,11 +185,20 @@ class RunData:
         cum_e = np.concatenate([[0.0], np.cumsum(d)]) / self.wheelbase
         cum_t = np.concatenate([[0.0], np.cumsum(s)]) / self.wheelbase
         object.__setattr__(self, "_cum", (d, s, cum_e, cum_t))
+        if self.kind == "gyro":
+            object.__setattr__(self, "_gyro", _gyro_parts(self))
 
     @property
     def has_position(self) -> bool:
         """Whether the run carries positions (pose kind)."""
         return self.position is not None
+
+    @property
+    def gyro_parts(self) -> tuple[IntArray, FloatArray, FloatArray]:
+        """Gyro kind: window ends, ``G`` diagonal ``(m,)`` and ``Q`` ``(m, m)`` (*Gyro*)."""
+        if self._gyro is None:
+            raise RunDataError(f"{self.kind} run: no gyro windows")
+        return self._gyro
 
     @property
     def wheel_steps(self) -> tuple[FloatArray, FloatArray]:
@@ -263,6 +284,7 @@ class Block:
     weight: FloatArray
     predicted: FloatArray
     jac: FloatArray
+    parts: tuple[FloatArray, FloatArray] | None = None
 
 
 def _interp(data: RunData) -> tuple[IntArray, FloatArray]:
@@ -319,33 +341,50 @@ def _gyro_block(
     data: RunData, theta: FloatArray, jac: FloatArray, bias: float, bias_col: int
 ) -> Block:
     """The increments of a gyro series over windows (module docstring, *Gyro*): rad."""
-    pick = gyro_windows(data.meas_time)
+    pick, g_diag, q_mat = data.gyro_parts
     dt = np.diff(data.meas_time[pick])
     d_jac = np.diff(jac[pick], axis=0)
     d_jac[:, bias_col] = dt
-    sig = data.heading_sigma[pick]
-    spread = np.sqrt(0.5 * (sig[1:] ** 2 + sig[:-1] ** 2))
-    typical = max(float(np.median(dt)), _TINY)
-    weight = spread * np.sqrt(np.maximum(dt, 1e-3 * typical) / typical)
     pred = np.diff(theta[pick]) + bias * dt
     measured = np.diff(data.heading[pick])
-    return Block("gyro", measured, np.maximum(weight, _TINY), pred, d_jac)
+    return Block("gyro", measured, np.ones(dt.size), pred, d_jac, (g_diag, q_mat))
 
 
 def gyro_windows(meas_time: ArrayLike, window: float | None = None) -> IntArray:
     """Indices of the measurements that bound the gyro windows (rows, increasing).
 
-    The first measurement, then the first at or after each further multiple of ``window``
-    (s; None: :data:`GYRO_WINDOW`) from it; at least the first and the last.
+    The window is ``window`` s (None: :data:`GYRO_WINDOW`, widened so that a series has at
+    most :data:`MAX_GYRO_WINDOWS` windows); the first measurement, then the first at or after
+    each further multiple of the window from it; at least the first and the last.
     """
-    width = GYRO_WINDOW if window is None else window
     t = np.asarray(meas_time, dtype=np.float64)
-    edges = t[0] + width * np.arange(int((t[-1] - t[0]) // width) + 1)
+    span = float(t[-1] - t[0])
+    width = max(GYRO_WINDOW, span / MAX_GYRO_WINDOWS) if window is None else window
+    edges = t[0] + width * np.arange(int(span // width) + 1)
     pick = np.unique(np.searchsorted(t, edges - 1e-9 * width))
     pick = pick[pick < t.size]
     if pick.size < 2:
         pick = np.array([0, t.size - 1])
     return np.asarray(pick, dtype=np.int64)
+
+
+def _gyro_parts(data: RunData) -> tuple[IntArray, FloatArray, FloatArray]:
+    """Window ends and the two covariance parts of the window increments (*Gyro*)."""
+    pick = gyro_windows(data.meas_time)
+    at = data.meas_time[pick]
+    dt = np.diff(at)
+    g_diag = dt / max(float(np.median(dt)), _TINY)
+    travel = np.column_stack([np.interp(at, data.time, data.travel[:, j]) for j in (0, 1)])
+    m = dt.size
+    q_mat = np.zeros((m, m))
+    for j in (0, 1):
+        moved = np.flatnonzero(np.abs(np.diff(travel[:, j])) > 1e-12)
+        # each move replaces the wheel's rounding error: +new -old, the old one shared with
+        # the wheel's previous move
+        q_mat[moved, moved] += 2.0
+        q_mat[moved[1:], moved[:-1]] -= 1.0
+        q_mat[moved[:-1], moved[1:]] -= 1.0
+    return pick, g_diag, q_mat
 
 
 def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:

@@ -8,8 +8,13 @@ Model: :mod:`calib.lsq_model`; pooling of runs: :mod:`calib.pooling`. Procedure:
    from the residuals' ``1.4826 MAD``, the per-sample sigmas of the series acting as
    relative weights; ``scipy.optimize.least_squares`` with the Huber loss (``f_scale`` in
    sigmas) and the analytic Jacobian, repeated until the scales change by < 1 %.
-3. Outliers: residuals beyond ``outlier_threshold`` MAD sigmas. Final noise per group: the
-   RMS of its inlier residuals, ``sqrt(sum r^2 / (n_c - p n_c / n))``.
+   Gyro series (increments over windows, whitened with their estimated error covariance,
+   :mod:`calib.lsq_model` *Gyro*) are refitted for that covariance in each round; their
+   rows have the squared loss and are never outliers: an integrated gyro has no isolated
+   outliers, and its heavy-tailed but symmetric errors (rate filtering at accelerations)
+   under Huber's loss biased the wheelbase by about one standard deviation in simulation.
+3. Outliers: residuals beyond ``outlier_threshold`` MAD sigmas (not gyro rows). Final
+   noise per group: the RMS of its inlier residuals, ``sqrt(sum r^2 / (n_c - p n_c / n))``.
 4. Interval: ``C = (J^T W J)^-1`` over the inliers at the solution, ``W`` the inverse squared
    final noise; ``delta +- t_{0.975, n - p} sqrt(C_00)`` mapped through
    ``q = (1 + delta) / (1 - delta)``; ``sigma = 2 sqrt(C_00) / (1 - delta)^2``. The wheelbase
@@ -28,7 +33,7 @@ parameters ten times beyond the limit are dropped before fitting):
   is not observable"; with positions and a relative standard deviation above 1 %: "the
   positions do not determine the absolute scale". ``mu = 1`` then.
 - gyro bias: when estimating it inflates the ratio's standard deviation more than
-  :data:`MAX_BIAS_INFLATION` (10) times over a known bias, the two are collinear: "no stops
+  :data:`MAX_BIAS_INFLATION` (5) times over a known bias, the two are collinear: "no stops
   or speed changes: the gyro bias cannot be told from the ratio"; the ratio is then not
   determined (``ratio_determined`` False, ratio NaN) and the rest is still reported.
 - ``delta`` itself: singular information (no wheel travel ``s_R + s_L``, e.g. turns in
@@ -38,7 +43,7 @@ parameters ten times beyond the limit are dropped before fitting):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,9 +55,10 @@ from calib.pooling import (
     Layout,
     Stacked,
     group_sigmas,
+    gyro_factors,
+    gyro_mixtures,
     information_inverse,
     layout,
-    ma1_correlations,
     stack,
     start_vector,
     weighted_jacobian,
@@ -77,8 +83,9 @@ SCALE_REFUSED = "no position: the absolute scale is not observable"
 RATIO_REFUSED = "no forward travel: the ratio is not observable"
 SCALE_POOR = "the positions do not determine the absolute scale"
 MAX_RELATIVE_SD = 0.01
-MAX_BIAS_INFLATION = 10.0
+MAX_BIAS_INFLATION = 5.0
 _TINY = 1e-12
+Whitening = tuple[FloatArray | None, ...]
 
 
 @dataclass(frozen=True)
@@ -143,9 +150,34 @@ class _Fit:
 
 
 def _settled(old: FloatArray, new: FloatArray) -> bool:
-    """Whether the gyro correlations changed the long-run factors ``1 + 2 rho`` by < 1 %."""
-    a, b = 1.0 + 2.0 * old, 1.0 + 2.0 * new
-    return bool(np.all(np.abs(a - b) <= np.maximum(0.01 * np.maximum(a, b), 1e-6)))
+    """Whether the gyro covariance weights changed by less than 1 % (or 1e-4)."""
+    return bool(np.all(np.abs(old - new) <= 0.01 * np.maximum(old, new) + 1e-4))
+
+
+def _gyro_rows(st: Stacked) -> np.ndarray:
+    """Rows of gyro blocks: squared loss, never outliers (module docstring)."""
+    return np.array([name.endswith(" gyro") for name in st.groups])[st.group]
+
+
+def _loss(st: Stacked) -> Callable[[FloatArray], FloatArray]:
+    """Huber's loss except on gyro rows, squared there.
+
+    In ``scipy.optimize.least_squares``'s form: of ``z = f^2 / f_scale^2``, the values and
+    two derivatives.
+    """
+    plain = _gyro_rows(st)
+
+    def loss(z: FloatArray) -> FloatArray:
+        out = np.empty((3, z.size))
+        big = (z > 1.0) & ~plain
+        safe = np.where(big, z, 1.0)
+        root = np.sqrt(safe)
+        out[0] = np.where(big, 2.0 * root - 1.0, z)
+        out[1] = np.where(big, 1.0 / root, 1.0)
+        out[2] = np.where(big, -0.5 / (root * safe), 0.0)
+        return out
+
+    return loss
 
 
 def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float) -> _Fit:
@@ -155,28 +187,33 @@ def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float)
     sig = group_sigmas(st)
     for _ in range(8):
         scale = sig
+        facs = gyro_factors(runs, rho)
 
-        def fun(z: FloatArray, s: FloatArray = scale, c: FloatArray = rho) -> FloatArray:
-            now = stack(runs, lay, z, c)
+        def fun(
+            z: FloatArray, s: FloatArray = scale, c: FloatArray = rho, f: Whitening = facs
+        ) -> FloatArray:
+            now = stack(runs, lay, z, c, f)
             return np.asarray(now.residual / s[now.group], dtype=np.float64)
 
-        def jac(z: FloatArray, s: FloatArray = scale, c: FloatArray = rho) -> FloatArray:
-            now = stack(runs, lay, z, c)
+        def jac(
+            z: FloatArray, s: FloatArray = scale, c: FloatArray = rho, f: Whitening = facs
+        ) -> FloatArray:
+            now = stack(runs, lay, z, c, f)
             return np.asarray(now.jac / s[now.group][:, None], dtype=np.float64)
 
         sol = optimize.least_squares(
-            fun, x, jac=jac, loss="huber", f_scale=f_scale, x_scale="jac",
+            fun, x, jac=jac, loss=_loss(st), f_scale=f_scale, x_scale="jac",
             xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=200,
         )  # fmt: skip
         x = np.asarray(sol.x, dtype=np.float64)
-        new_rho = ma1_correlations(runs, stack(runs, lay, x, rho))
+        new_rho = gyro_mixtures(runs, stack(runs, lay, x, rho, facs))
         st = stack(runs, lay, x, new_rho)
         new = group_sigmas(st)
         done = bool(np.all(np.abs(new - sig) <= 0.01 * sig)) and _settled(rho, new_rho)
         sig, rho = new, new_rho
         if done:
             break
-    inlier = np.abs(st.residual) <= threshold * sig[st.group]
+    inlier = (np.abs(st.residual) <= threshold * sig[st.group]) | _gyro_rows(st)
     n, p = int(inlier.sum()), lay.size
     dof = n - p
     if dof < 1:

@@ -74,7 +74,10 @@ class PlanNoise:
     """Measurement noise of the heading source.
 
     Attributes:
-        heading: Standard deviation of one heading measurement (rad).
+        heading: Standard deviation of one heading measurement (rad); for the ``gyro`` kind
+            that of the integrated yaw's increment over one window of
+            :data:`calib.lsq_model.GYRO_WINDOW` (the rate noise's part, see
+            :mod:`calib.bounds`).
         lateral: Of one wall distance (m); ``wall`` kind.
         position: Of one position coordinate (m); ``pose`` kind with positions (NaN: the
             pose gives its yaw only).

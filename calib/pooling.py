@@ -7,21 +7,15 @@ global vector is ``[delta, g?, mu?, run_0 nuisance, run_1 nuisance, ...]``; a fi
 quantity (``"sonar heading"``, ``"sonar lateral"``, ``"imu gyro"``, ``"pose position"``):
 each group has one unknown noise scale, shared by the runs.
 
-Correlated rows. A gyro block (the increments of an integrated yaw, see *Gyro* in
-:mod:`calib.lsq_model`) has MA(1) errors: covariance ``sigma^2 T(rho)``, ``T`` tridiagonal
-with 1 on the diagonal and ``rho`` (``-1/2 <= rho <= 1/2``) beside it. :func:`stack` whitens
-such a block by the banded Cholesky factor ``T = L L^T``: rows ``L^-1 r`` and ``L^-1 J``
-are independent with variance ``sigma^2``, so the group scales, the Huber fit, the outlier
-test and the information ``J^T T^-1 J / sigma^2`` work on them unchanged (generalised least
-squares). :func:`ma1_correlations` estimates ``rho`` per run by maximum likelihood from the
-block's unwhitened residuals (``Stacked.raw``): with ``rho = theta / (1 + theta^2)`` (the
-moving average ``e_k = u_k + theta u_{k-1}`` of white ``u``), the profile likelihood
-``m log(r^T T^-1 r / m) + log det T`` is minimised over ``-1 <= theta <= 1``. Maximum
-likelihood rather than the lag-one moment matters near ``rho = -1/2`` (encoder quantisation
-dominating the increments): there the long-run variance ``(1 + 2 rho) sigma^2``, which sets
-the ratio's and wheelbase's precision, is a small difference that the moment estimate
-(error ``~ m^-1/2`` in ``rho``) would swamp, while ``theta``'s maximum-likelihood error
-shrinks with ``1 + theta``.
+Correlated rows. A gyro block (the increments of an integrated yaw over windows, see
+*Gyro* in :mod:`calib.lsq_model`) has the error covariance ``sigma^2 S``, ``S = lam_G G +
+lam_Q Q + lam_D D`` (rate noise, encoder rounding, level noise; weights summing to 1).
+:func:`stack` whitens such a block by the Cholesky factor ``S = L L^T``: rows ``L^-1 r``
+and ``L^-1 J`` are independent with variance ``sigma^2``, so the group scales, the fit and
+the information ``J^T S^-1 J / sigma^2`` work on them unchanged (generalised least
+squares). :func:`gyro_mixtures` estimates the weights per run by maximum likelihood from
+the block's unwhitened residuals (``Stacked.raw``): the profile ``m log(r^T S^-1 r / m) +
+log det S`` is minimised (Nelder-Mead over two logits, ``lam_G >= 1e-6``).
 """
 
 from __future__ import annotations
@@ -47,9 +41,10 @@ __all__ = [
     "Layout",
     "Stacked",
     "group_sigmas",
+    "gyro_factors",
+    "gyro_mixtures",
     "information_inverse",
     "layout",
-    "ma1_correlations",
     "stack",
     "start_vector",
     "weighted_jacobian",
@@ -120,7 +115,8 @@ class Stacked:
         weight: Relative weight of each row (rad or m).
         rel: The row's weight over its group's median weight (dimensionless).
         raw: ``residual`` before the whitening of correlated blocks (rad or m).
-        rho: Per run, the lag-one correlation its gyro block was whitened with (0: none).
+        rho: Per run, the weights ``(lam_G, lam_Q, lam_D)`` its gyro block was whitened
+            with, shape ``(runs, 3)`` (``(1, 0, 0)``: ``G`` alone).
     """
 
     residual: FloatArray
@@ -134,34 +130,65 @@ class Stacked:
     rho: FloatArray
 
 
-RHO_MAX = 0.5  # |rho| of an MA(1) process
+def _factor(parts: tuple[FloatArray, FloatArray], lam: FloatArray) -> FloatArray:
+    """Lower Cholesky factor of ``S = lam_0 G + lam_1 Q + lam_2 D`` (module docstring)."""
+    g_diag, q_mat = parts
+    m = g_diag.size
+    cov = lam[1] * q_mat
+    idx = np.arange(m)
+    cov[idx, idx] += lam[0] * g_diag + 2.0 * lam[2]
+    cov[idx[1:], idx[:-1]] -= lam[2]
+    cov[idx[:-1], idx[1:]] -= lam[2]
+    return np.asarray(linalg.cholesky(cov, lower=True), dtype=np.float64)
 
 
-def _ma1_factor(rho: float, m: int) -> FloatArray:
-    """Banded lower Cholesky factor of ``T(rho)`` (size ``m``), ``scipy.linalg`` layout."""
-    ab = np.empty((2, m))
-    ab[0], ab[1] = 1.0, rho
-    return np.asarray(linalg.cholesky_banded(ab, lower=True), dtype=np.float64)
+def _weights(z: FloatArray) -> FloatArray:
+    """Mixture weights from two free logits (``G``'s weight at least 1e-6)."""
+    e = np.exp(np.clip(np.concatenate([[0.0], z]), -30.0, 30.0))
+    w = e / e.sum()
+    w[0] = max(w[0], 1e-6)
+    return np.asarray(w / w.sum(), dtype=np.float64)
 
 
 def _whiten(factor: FloatArray, values: FloatArray) -> FloatArray:
-    """``L^-1 values`` for the banded factor ``L`` (rows of ``values``)."""
-    return np.asarray(linalg.solve_banded((1, 0), factor, values), dtype=np.float64)
+    """``L^-1 values`` for the lower factor ``L``."""
+    return np.asarray(linalg.solve_triangular(factor, values, lower=True), dtype=np.float64)
+
+
+def gyro_factors(runs: Sequence[RunData], rho: ArrayLike) -> tuple[FloatArray | None, ...]:
+    """Per run, the Cholesky factor of its gyro block's covariance, for :func:`stack`.
+
+    At the weights ``rho[run]``; None for runs without a gyro series.
+    """
+    mix = np.asarray(rho, dtype=np.float64)
+    return tuple(
+        _factor(data.gyro_parts[1:], mix[r]) if data.kind == "gyro" else None
+        for r, data in enumerate(runs)
+    )
 
 
 def stack(
-    runs: Sequence[RunData], lay: Layout, x: ArrayLike, rho: ArrayLike | None = None
+    runs: Sequence[RunData],
+    lay: Layout,
+    x: ArrayLike,
+    rho: ArrayLike | None = None,
+    factors: Sequence[FloatArray | None] | None = None,
 ) -> Stacked:
     """Weighted residuals and Jacobian of every run at the pooled vector ``x``.
 
     Each row is divided by its relative weight over the median weight of its group, so a
     group's noise scale is in the group's own units (rad or m). A run's gyro block is then
-    whitened with its lag-one correlation ``rho[run]`` (module docstring; None: all 0).
+    whitened with its mixture ``rho[run]`` (module docstring; None: ``G`` alone), or by
+    the given ``factors`` (:func:`gyro_factors` of the same ``rho``).
     """
     z = np.asarray(x, dtype=np.float64)
-    corr = np.zeros(len(runs)) if rho is None else np.asarray(rho, dtype=np.float64)
+    corr = (
+        np.tile(np.array([1.0, 0.0, 0.0]), (len(runs), 1))
+        if rho is None
+        else np.asarray(rho, dtype=np.float64)
+    )
     res, jacs, group, run, wts = [], [], [], [], []
-    spans: list[tuple[int, int, float]] = []
+    spans: list[tuple[int, int, FloatArray | None, int]] = []
     names: list[str] = []
     rows = 0
     for r, data in enumerate(runs):
@@ -178,8 +205,8 @@ def stack(
             wts.append(block.weight)
             group.append(np.full(block.measured.size, names.index(key)))
             run.append(np.full(block.measured.size, r))
-            if block.quantity == "gyro" and corr[r] != 0.0:
-                spans.append((rows, rows + block.measured.size, float(corr[r])))
+            if block.parts is not None:
+                spans.append((rows, rows + block.measured.size, None, r))
             rows += block.measured.size
     g_all = np.concatenate(group)
     w_all = np.concatenate(wts)
@@ -189,8 +216,11 @@ def stack(
         rel[mine] = w_all[mine] / float(np.median(w_all[mine]))
     raw = np.concatenate(res) / rel
     residual, jac = raw.copy(), np.vstack(jacs) / rel[:, None]
-    for start, stop, value in spans:
-        factor = _ma1_factor(value, stop - start)
+    made = gyro_factors(runs, corr) if factors is None and spans else factors
+    for start, stop, _, r in spans:
+        factor = made[r] if made is not None else None
+        if factor is None:
+            continue
         residual[start:stop] = _whiten(factor, raw[start:stop])
         jac[start:stop] = _whiten(factor, jac[start:stop])
     return Stacked(
@@ -206,39 +236,40 @@ def stack(
     )
 
 
-def _ma1_rho(r: FloatArray) -> float:
-    """Maximum-likelihood lag-one correlation of MA(1) residuals ``r`` (module docstring)."""
+def _mixture(r: FloatArray, parts: tuple[FloatArray, FloatArray], start: FloatArray) -> FloatArray:
+    """Maximum-likelihood mixture weights of the residuals ``r`` of one gyro block."""
     m = r.size
 
-    def profile(theta: float) -> float:
-        factor = _ma1_factor(theta / (1.0 + theta * theta), m)
+    def profile(z: FloatArray) -> float:
+        factor = _factor(parts, _weights(z))
         w = _whiten(factor, r)
-        return m * math.log(max(float(w @ w), 1e-300) / m) + 2.0 * float(
-            np.log(factor[0]).sum()
-        )
+        logdet = 2.0 * float(np.log(np.diag(factor)).sum())
+        return m * math.log(max(float(w @ w), 1e-300) / m) + logdet
 
-    sol = optimize.minimize_scalar(profile, bounds=(-1.0, 1.0), method="bounded",
-                                   options={"xatol": 1e-6})  # fmt: skip
-    theta = float(sol.x)
-    best = min((profile(t), t) for t in (-1.0, theta, 1.0))[1]  # the ends are admissible
-    return best / (1.0 + best * best)
+    z0 = np.log(np.maximum(start[1:], 1e-9) / max(float(start[0]), 1e-9))
+    best = optimize.minimize(profile, np.clip(z0, -10.0, 10.0), method="Nelder-Mead",
+                             options={"xatol": 1e-2, "fatol": 1e-4})  # fmt: skip
+    return _weights(np.asarray(best.x, dtype=np.float64))
 
 
-def ma1_correlations(runs: Sequence[RunData], st: Stacked) -> FloatArray:
-    """Per run, the lag-one correlation of its gyro block's errors (0 for other runs).
+def gyro_mixtures(runs: Sequence[RunData], st: Stacked) -> FloatArray:
+    """Per run, the weights ``(lam_G, lam_Q, lam_D)`` of its gyro block's error covariance.
 
-    From the unwhitened residuals ``st.raw``, winsorised at four robust sigmas (outliers),
-    by maximum likelihood (module docstring); ``-1/2 <= rho <= 1/2``.
+    Shape ``(runs, 3)``; ``(1, 0, 0)`` for runs without one. From the unwhitened residuals
+    ``st.raw``, winsorised at six robust sigmas, by maximum likelihood (module docstring), started from the weights ``st`` was whitened with.
     """
-    out = np.zeros(len(runs))
+    out = np.tile(np.array([1.0, 0.0, 0.0]), (len(runs), 1))
     gyro = np.array([name.endswith(" gyro") for name in st.groups])[st.group]
-    for r in range(len(runs)):
+    for r, data in enumerate(runs):
         mine = gyro & (st.run == r)
-        if int(mine.sum()) < 3:
+        if data.kind != "gyro" or int(mine.sum()) < 3:
             continue
+        _, g_diag, q_mat = data.gyro_parts
         raw = st.raw[mine]
-        limit = 4.0 * robust_sigma(raw)
-        out[r] = _ma1_rho(np.clip(raw - float(np.median(raw)), -limit, limit))
+        limit = 6.0 * robust_sigma(raw / np.sqrt(g_diag + np.diag(q_mat)))
+        scale = np.sqrt(g_diag + np.diag(q_mat))
+        start = st.rho[r] if st.rho[r, 0] < 1.0 else np.full(3, 1.0 / 3.0)
+        out[r] = _mixture(np.clip(raw, -limit * scale, limit * scale), (g_diag, q_mat), start)
     return out
 
 

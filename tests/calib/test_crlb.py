@@ -200,22 +200,22 @@ def test_general_bound_of_a_wall_run_is_the_sonar_bound():
     assert bound == pytest.approx(legacy.ratio_sigma, rel=1e-6)
 
 
-def test_gyro_bound_is_the_three_column_linear_fit():
-    """A gyro heading theta_0 + delta T(t) + b_g t (g fixed): the bound of delta is that of
-    the middle coefficient of the linear fit on [1, T, t], times sigma."""
+def test_gyro_bound_is_the_linear_fit_of_the_increments():
+    """A gyro yaw theta_0 + delta T(t) + b_g t (g fixed) is fitted by its increments over
+    windows of at least 0.2 s (here every measurement, 0.7 s apart), independent at a given
+    noise: the bound of delta is that of the first coefficient of the linear fit of the
+    increments on [dT, dt], times sigma; theta_0 drops out."""
     data, pick = arc_run([(5.0, 0.4, 0.4), (2.0, 0.0, 0.0), (5.0, 0.2, 0.2)], 0.0, 0.0, 1.2)
     t = data.time[pick]
     total = data.travel_sum[pick]  # (s_R + s_L) / b
-    design = np.column_stack([np.ones_like(t), total, t - t[0]])
-    var = float(np.linalg.inv(design.T @ design)[1, 1]) * 2e-3**2
+    design = np.column_stack([np.diff(total), np.diff(t)])
+    inv = np.linalg.inv(design.T @ design)
     k = pick.size
     gyro = RunData(
         time=data.time, travel=data.travel, wheelbase=B, kind="gyro", sensor="imu",
         meas_time=t, heading=np.zeros(k), heading_sigma=np.full(k, 5.0),
     )  # fmt: skip
     bounds = bounds_for([gyro], 2e-3)
-    assert bounds.ratio == pytest.approx(2.0 * math.sqrt(var), rel=1e-9)
+    assert bounds.ratio == pytest.approx(2.0 * math.sqrt(float(inv[0, 0])) * 2e-3, rel=1e-9)
     assert bounds.wheelbase is None
-    assert bounds.gyro_bias == pytest.approx(
-        math.sqrt(float(np.linalg.inv(design.T @ design)[2, 2])) * 2e-3, rel=1e-9
-    )
+    assert bounds.gyro_bias == pytest.approx(math.sqrt(float(inv[1, 1])) * 2e-3, rel=1e-9)

@@ -121,7 +121,7 @@ def test_jacobian_matches_central_differences(kind):
              "gyro": {}, "pose": {"position": True}}[kind]  # fmt: skip
     data = data_of(table, kind, **extra)
     x = {"wall": [0.004, 1.01, 0.99, 0.2, 1.1, 0.03],
-         "gyro": [0.004, 1.01, 0.99, 0.2, 0.01],
+         "gyro": [0.004, 1.01, 0.99, 0.01],
          "pose": [0.004, 1.01, 0.99, 0.2, 0.5, -0.4, 0.03]}[kind]  # fmt: skip
     x = np.array(x)
     blocks = run_model(data, x)
