@@ -256,7 +256,8 @@ def gyro_mixtures(runs: Sequence[RunData], st: Stacked) -> FloatArray:
     """Per run, the weights ``(lam_G, lam_Q, lam_D)`` of its gyro block's error covariance.
 
     Shape ``(runs, 3)``; ``(1, 0, 0)`` for runs without one. From the unwhitened residuals
-    ``st.raw``, winsorised at six robust sigmas, by maximum likelihood (module docstring), started from the weights ``st`` was whitened with.
+    ``st.raw``, winsorised at six robust sigmas, by maximum likelihood (module docstring),
+    started from the weights ``st`` was whitened with.
     """
     out = np.tile(np.array([1.0, 0.0, 0.0]), (len(runs), 1))
     gyro = np.array([name.endswith(" gyro") for name in st.groups])[st.group]
