@@ -46,9 +46,9 @@ Gyro. The yaw of a gyro series is ``psi_k = sum_j (omega_j + omega_{j-1}) dt_j /
 (trapezoid rule, :func:`replay.imu.gyro_yaw`) of rates ``omega_j`` with white noise
 (sd ``s``, rad/s). Its error is a random walk: fitted as a heading with white noise, the
 residuals are strongly correlated and the interval far too narrow. So a gyro series is
-fitted by its increments over windows (:func:`gyro_windows`, at least :data:`GYRO_WINDOW`
-= 0.2 s): ``psi(t_k) - psi(t_{k-1})`` against ``theta(t_k) - theta(t_{k-1}) + b_g dt_k``,
-the Jacobian differenced likewise (``theta_0`` drops out, the bias column is ``dt_k``).
+fitted by its increments over windows (:func:`gyro_windows`, :data:`GYRO_WINDOW` = 0.2 s,
+the last one shorter): ``psi(t_k) - psi(t_{k-1})`` against ``theta(t_k) - theta(t_{k-1}) +
+b_g dt_k``, the Jacobian differenced likewise (``theta_0`` drops out, the bias column is ``dt_k``).
 Three error sources, each with a known covariance pattern over the ``m`` windows:
 
 - ``G``: the rate noise, ``s^2 dt_k`` per window, independent between windows (the
@@ -355,16 +355,16 @@ def gyro_windows(meas_time: ArrayLike, window: float | None = None) -> IntArray:
 
     The window is ``window`` s (None: :data:`GYRO_WINDOW`, widened so that a series has at
     most :data:`MAX_GYRO_WINDOWS` windows); the first measurement, then the first at or after
-    each further multiple of the window from it; at least the first and the last.
+    each further multiple of the window from it, and the last (a shorter last window).
     """
     t = np.asarray(meas_time, dtype=np.float64)
     span = float(t[-1] - t[0])
     width = max(GYRO_WINDOW, span / MAX_GYRO_WINDOWS) if window is None else window
-    edges = t[0] + width * np.arange(int(span // width) + 1)
+    edges = t[0] + width * np.arange(int(span / width + 1e-9) + 1)
     pick = np.unique(np.searchsorted(t, edges - 1e-9 * width))
     pick = pick[pick < t.size]
-    if pick.size < 2:
-        pick = np.array([0, t.size - 1])
+    if pick[-1] != t.size - 1:  # the last, shorter window
+        pick = np.append(pick, t.size - 1)
     return np.asarray(pick, dtype=np.int64)
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from calib.crlb import WallRunData, delta_from_ratio, model_jacobian
-from calib.lsq_model import RunData, RunDataError, run_data, run_model
+from calib.lsq_model import RunData, RunDataError, gyro_windows, run_data, run_model
 from calib.lsq_runs import estimate_lsq_runs
 from formats.absolute import AbsoluteSeries
 from formats.robot import Robot
@@ -206,3 +206,44 @@ def test_run_data_drops_measurements_outside_the_encoder_samples():
     )  # fmt: skip
     with pytest.raises(RunDataError, match="need >= 3"):
         run_data(run, robot, late)
+
+
+# --- gyro windows and their error covariance -------------------------------------------
+
+
+def test_gyro_windows_span_two_tenths_of_a_second_the_last_shorter():
+    t = np.arange(101) * 0.01  # 1 s at 100 Hz
+    np.testing.assert_array_equal(gyro_windows(t), [0, 20, 40, 60, 80, 100])
+    np.testing.assert_array_equal(gyro_windows(t, 0.3), [0, 30, 60, 90, 100])  # last: 0.1 s
+    sparse = np.array([0.0, 0.7, 1.4, 2.1])  # samples wider apart than the window
+    np.testing.assert_array_equal(gyro_windows(sparse), [0, 1, 2, 3])
+
+
+def test_gyro_block_is_windowed_increments_with_the_rounding_pattern():
+    """Four windows of 0.2 s; the left wheel turns in windows 0, 1 and 3, the right in 1
+    and 2. A wheel's rounding error changes when it turns: +new -old per window, the old
+    one shared with its previous turning window, so Q (per wheel 2 on the diagonal, -1
+    between consecutive turning windows, summed) is, by hand:"""
+    time = np.arange(81) * 0.01
+    left = np.interp(time, [0.0, 0.4, 0.6, 0.8], [0.0, 0.02, 0.02, 0.03])
+    right = np.interp(time, [0.0, 0.2, 0.6, 0.8], [0.0, 0.0, 0.04, 0.04])
+    pick = np.arange(0, 81, 10)
+    data = RunData(
+        time=time, travel=np.column_stack([left, right]), wheelbase=B, kind="gyro",
+        sensor="imu", meas_time=time[pick], heading=np.zeros(pick.size),
+        heading_sigma=np.full(pick.size, 1e-3),
+    )  # fmt: skip
+    ends, g_diag, q_mat = data.gyro_parts
+    np.testing.assert_array_equal(ends, [0, 2, 4, 6, 8])
+    np.testing.assert_allclose(g_diag, np.ones(4))
+    expected = np.array(
+        [[2.0, -1.0, 0.0, 0.0], [-1.0, 4.0, -1.0, -1.0], [0.0, -1.0, 2.0, 0.0],
+         [0.0, -1.0, 0.0, 2.0]]
+    )  # fmt: skip
+    np.testing.assert_allclose(q_mat, expected)
+    (block,) = run_model(data, [0.0, 1.0, 1.0, 0.01])
+    assert block.quantity == "gyro"
+    at = time[pick][ends]
+    d_e = np.diff(np.interp(at, time, (right - left) / B))
+    np.testing.assert_allclose(block.predicted, d_e + 0.01 * np.diff(at), atol=1e-15)
+    np.testing.assert_allclose(block.jac[:, 3], np.diff(at))
