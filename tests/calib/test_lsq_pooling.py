@@ -39,10 +39,11 @@ def test_layout_shares_the_robot_and_not_the_nuisance():
     table = closed_form(PIECES, 0.0)
     runs = [data_of(table, "heading"), data_of(table, "gyro")]
     lay = layout(runs, wheelbase=True, scale=False, gyro_bias=True)
-    assert lay.names == ("delta", "g", "run0.theta0", "run1.theta0", "run1.gyro_bias")
-    x = np.arange(5.0)
+    # a gyro run is fitted by its increments: no initial heading (calib.lsq_model, *Gyro*)
+    assert lay.names == ("delta", "g", "run0.theta0", "run1.gyro_bias")
+    x = np.arange(4.0)
     np.testing.assert_array_equal(lay.local(0, x), [0.0, 1.0, 1.0, 2.0])  # mu fixed at 1
-    np.testing.assert_array_equal(lay.local(1, x), [0.0, 1.0, 1.0, 3.0, 4.0])
+    np.testing.assert_array_equal(lay.local(1, x), [0.0, 1.0, 1.0, 3.0])
 
 
 def test_noise_free_runs_of_two_kinds_pool_exactly():
