@@ -46,7 +46,7 @@ Gyro. The yaw of a gyro series is ``psi_k = sum_j (omega_j + omega_{j-1}) dt_j /
 (trapezoid rule, :func:`replay.imu.gyro_yaw`) of rates ``omega_j`` with white noise
 (sd ``s``, rad/s). Its error is a random walk: fitted as a heading with white noise, the
 residuals are strongly correlated and the interval far too narrow. So a gyro series is
-fitted by its increments over windows (:func:`gyro_windows`, :data:`GYRO_WINDOW` = 0.2 s,
+fitted by its increments over windows (:func:`gyro_windows`, :data:`GYRO_WINDOW` = 0.5 s,
 the last one shorter): ``psi(t_k) - psi(t_{k-1})`` against ``theta(t_k) - theta(t_{k-1}) +
 b_g dt_k``, the Jacobian differenced likewise (``theta_0`` drops out, the bias column is ``dt_k``).
 Three error sources, each with a known covariance pattern over the ``m`` windows:
@@ -95,7 +95,7 @@ __all__ = [
 _MAD = 1.482602218505602  # 1 / Phi^-1(3/4): MAD to sigma for Gaussian noise
 _TINY = 1e-12  # floor of a noise sigma (rad or m): noise-free synthetic inputs
 N_GLOBAL = 3  # delta, g, mu
-GYRO_WINDOW = 0.2  # s: shortest span of one gyro increment (module docstring, *Gyro*)
+GYRO_WINDOW = 0.5  # s: span of one gyro increment (module docstring, *Gyro*)
 MAX_GYRO_WINDOWS = 1000  # windows of one gyro series at most (dense covariance)
 
 

@@ -211,23 +211,23 @@ def test_run_data_drops_measurements_outside_the_encoder_samples():
 # --- gyro windows and their error covariance -------------------------------------------
 
 
-def test_gyro_windows_span_two_tenths_of_a_second_the_last_shorter():
-    t = np.arange(101) * 0.01  # 1 s at 100 Hz
-    np.testing.assert_array_equal(gyro_windows(t), [0, 20, 40, 60, 80, 100])
-    np.testing.assert_array_equal(gyro_windows(t, 0.3), [0, 30, 60, 90, 100])  # last: 0.1 s
+def test_gyro_windows_span_half_a_second_the_last_shorter():
+    t = np.arange(201) * 0.01  # 2 s at 100 Hz
+    np.testing.assert_array_equal(gyro_windows(t), [0, 50, 100, 150, 200])
+    np.testing.assert_array_equal(gyro_windows(t, 0.3), [0, 30, 60, 90, 120, 150, 180, 200])
     sparse = np.array([0.0, 0.7, 1.4, 2.1])  # samples wider apart than the window
     np.testing.assert_array_equal(gyro_windows(sparse), [0, 1, 2, 3])
 
 
 def test_gyro_block_is_windowed_increments_with_the_rounding_pattern():
-    """Four windows of 0.2 s; the left wheel turns in windows 0, 1 and 3, the right in 1
+    """Four windows of 0.5 s; the left wheel turns in windows 0, 1 and 3, the right in 1
     and 2. A wheel's rounding error changes when it turns: +new -old per window, the old
     one shared with its previous turning window, so Q (per wheel 2 on the diagonal, -1
     between consecutive turning windows, summed) is, by hand:"""
-    time = np.arange(81) * 0.01
-    left = np.interp(time, [0.0, 0.4, 0.6, 0.8], [0.0, 0.02, 0.02, 0.03])
-    right = np.interp(time, [0.0, 0.2, 0.6, 0.8], [0.0, 0.0, 0.04, 0.04])
-    pick = np.arange(0, 81, 10)
+    time = np.arange(201) * 0.01
+    left = np.interp(time, [0.0, 1.0, 1.5, 2.0], [0.0, 0.02, 0.02, 0.03])
+    right = np.interp(time, [0.0, 0.5, 1.5, 2.0], [0.0, 0.0, 0.04, 0.04])
+    pick = np.arange(0, 201, 25)
     data = RunData(
         time=time, travel=np.column_stack([left, right]), wheelbase=B, kind="gyro",
         sensor="imu", meas_time=time[pick], heading=np.zeros(pick.size),
