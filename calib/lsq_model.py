@@ -24,8 +24,9 @@ is the sonar model of :mod:`calib.crlb`. Measurements by series kind (nuisance i
   sensor yaw; Y measured along the wall, ``theta`` relative to it);
 - ``heading`` [``theta_0``]: yaw ``theta`` in a fixed frame (the frame's yaw is in
   ``theta_0``);
-- ``gyro`` [``theta_0``, ``b_g``]: ``theta + b_g (t - t_1)``, ``b_g`` a constant rate bias
-  (rad/s), ``t_1`` the first measurement's time;
+- ``gyro`` [``b_g``]: the increments of the integrated yaw between consecutive
+  measurements, ``theta(t_k) - theta(t_{k-1}) + b_g (t_k - t_{k-1})``, ``b_g`` a constant rate
+  bias (rad/s); ``theta_0`` drops out of the differences (see *Gyro* below);
 - ``pose`` without a position [``theta_0``]: as ``heading``;
 - ``pose`` with a position [``theta_0``, ``x_0``, ``y_0``, ``beta``]: yaw ``theta + beta``
   and position ``(x_0 + X, y_0 + Y)``. Yaw and position share the fixed frame, so the
@@ -36,11 +37,36 @@ is the sonar model of :mod:`calib.crlb`. Measurements by series kind (nuisance i
 Every prediction is interpolated linearly between the encoder samples at the measurement
 times. The Jacobian is analytic (the chord factor's derivative included).
 
-Noise: each measurement's error is taken as independent Gaussian, its per-sample sigma a
-relative weight. An integrated gyro's angle random walk is correlated from sample to sample;
-a gyro series whose residuals are dominated by it gets too narrow an interval (not modelled
-here). Without positions ``mu`` is fixed at 1, so a reported wheelbase ``b_nom / g`` assumes
-the nominal mean diameter (the heading fixes only ``r / b``).
+Noise: each measurement's error is taken as Gaussian, its per-sample sigma a relative
+weight; errors are independent except within a gyro series. Without positions ``mu`` is
+fixed at 1, so a reported wheelbase ``b_nom / g`` assumes the nominal mean diameter (the
+heading fixes only ``r / b``).
+
+Gyro. The yaw of a gyro series is ``psi_k = sum_j (omega_j + omega_{j-1}) dt_j / 2``
+(trapezoid rule, :func:`replay.imu.gyro_yaw`) of rates ``omega_j`` with white noise
+(sd ``s``, rad/s). Its error is a random walk: fitted as a heading with white noise, the
+residuals are strongly correlated and the interval far too narrow. So a gyro series is
+fitted by its increments over windows (:func:`gyro_windows`, :data:`GYRO_WINDOW` = 0.5 s,
+the last one shorter): ``psi(t_k) - psi(t_{k-1})`` against ``theta(t_k) - theta(t_{k-1}) +
+b_g dt_k``, the Jacobian differenced likewise (``theta_0`` drops out, the bias column is ``dt_k``).
+Three error sources, each with a known covariance pattern over the ``m`` windows:
+
+- ``G``: the rate noise, ``s^2 dt_k`` per window, independent between windows (the
+  trapezoid couples neighbours only through one message, ``dt / (4 W)`` relative);
+  diagonal ``dt_k / median(dt)``;
+- ``Q``: the encoders' rounding (the model's own ``theta`` comes from whole ticks). A
+  wheel's rounding error is a fresh, about uniform value whenever it turned during a
+  window and unchanged otherwise, so its contribution to an increment is ``new - old``:
+  per wheel 2 on the diagonal of each window it turned in and -1 between two consecutive
+  such windows (``Q`` the sum over both wheels; ``(pi d / N)^2 / (12 b^2)`` units);
+- ``D``: any other level error at the window ends (filtering of the rate, sub-tick motion
+  while the ticks stand still): white in level, so 2 on the diagonal and -1 beside it.
+
+The error covariance is ``sigma^2 (lam_G G + lam_Q Q + lam_D D)``, weights summing to 1;
+:mod:`calib.pooling` estimates them by maximum likelihood and whitens the block
+(generalised least squares), so the information ``J^T S^-1 J`` is that of this model. A
+gyro series' per-sample sigmas are not used (the covariance replaces them). A series
+longer than :data:`MAX_GYRO_WINDOWS` windows gets wider windows (the covariance is dense).
 """
 
 from __future__ import annotations
@@ -69,6 +95,8 @@ __all__ = [
 _MAD = 1.482602218505602  # 1 / Phi^-1(3/4): MAD to sigma for Gaussian noise
 _TINY = 1e-12  # floor of a noise sigma (rad or m): noise-free synthetic inputs
 N_GLOBAL = 3  # delta, g, mu
+GYRO_WINDOW = 0.5  # s: span of one gyro increment (module docstring, *Gyro*)
+MAX_GYRO_WINDOWS = 1000  # windows of one gyro series at most (dense covariance)
 
 
 class RunDataError(WallRunDataError):
@@ -130,6 +158,9 @@ class RunData:
     _cum: tuple[FloatArray, FloatArray, FloatArray, FloatArray] = field(
         init=False, repr=False, compare=False
     )
+    _gyro: tuple[IntArray, FloatArray, FloatArray] | None = field(
+        init=False, repr=False, compare=False, default=None
+    )
 
     def __post_init__(self) -> None:
         """Copy, freeze and check the arrays."""
@@ -154,11 +185,20 @@ class RunData:
         cum_e = np.concatenate([[0.0], np.cumsum(d)]) / self.wheelbase
         cum_t = np.concatenate([[0.0], np.cumsum(s)]) / self.wheelbase
         object.__setattr__(self, "_cum", (d, s, cum_e, cum_t))
+        if self.kind == "gyro":
+            object.__setattr__(self, "_gyro", _gyro_parts(self))
 
     @property
     def has_position(self) -> bool:
         """Whether the run carries positions (pose kind)."""
         return self.position is not None
+
+    @property
+    def gyro_parts(self) -> tuple[IntArray, FloatArray, FloatArray]:
+        """Gyro kind: window ends, ``G`` diagonal ``(m,)`` and ``Q`` ``(m, m)`` (*Gyro*)."""
+        if self._gyro is None:
+            raise RunDataError(f"{self.kind} run: no gyro windows")
+        return self._gyro
 
     @property
     def wheel_steps(self) -> tuple[FloatArray, FloatArray]:
@@ -219,7 +259,7 @@ def nuisance_names(data: RunData) -> tuple[str, ...]:
     if data.kind == "wall":
         return ("theta0", "d0", "beta")
     if data.kind == "gyro":
-        return ("theta0", "gyro_bias")
+        return ("gyro_bias",)
     if data.kind == "pose" and data.has_position:
         return ("theta0", "x0", "y0", "beta")
     return ("theta0",)
@@ -230,8 +270,9 @@ class Block:
     """Predictions of one measured quantity of a run and their Jacobian.
 
     Attributes:
-        quantity: ``heading``, ``gyro`` (a gyro series' heading), ``lateral`` or
-            ``position`` (x values then y values).
+        quantity: ``heading``, ``gyro`` (a gyro series' heading increments between
+            consecutive measurements, MA(1) correlated), ``lateral`` or ``position`` (x
+            values then y values).
         measured: Measured values (rad or m), shape ``(m,)``.
         weight: Relative standard deviations (rad or m), shape ``(m,)``.
         predicted: Predicted values, shape ``(m,)``.
@@ -243,6 +284,7 @@ class Block:
     weight: FloatArray
     predicted: FloatArray
     jac: FloatArray
+    parts: tuple[FloatArray, FloatArray] | None = None
 
 
 def _interp(data: RunData) -> tuple[IntArray, FloatArray]:
@@ -295,6 +337,56 @@ def _travel_xy(
     )
 
 
+def _gyro_block(
+    data: RunData, theta: FloatArray, jac: FloatArray, bias: float, bias_col: int
+) -> Block:
+    """The increments of a gyro series over windows (module docstring, *Gyro*): rad."""
+    pick, g_diag, q_mat = data.gyro_parts
+    dt = np.diff(data.meas_time[pick])
+    d_jac = np.diff(jac[pick], axis=0)
+    d_jac[:, bias_col] = dt
+    pred = np.diff(theta[pick]) + bias * dt
+    measured = np.diff(data.heading[pick])
+    return Block("gyro", measured, np.ones(dt.size), pred, d_jac, (g_diag, q_mat))
+
+
+def gyro_windows(meas_time: ArrayLike, window: float | None = None) -> IntArray:
+    """Indices of the measurements that bound the gyro windows (rows, increasing).
+
+    The window is ``window`` s (None: :data:`GYRO_WINDOW`, widened so that a series has at
+    most :data:`MAX_GYRO_WINDOWS` windows); the first measurement, then the first at or after
+    each further multiple of the window from it, and the last (a shorter last window).
+    """
+    t = np.asarray(meas_time, dtype=np.float64)
+    span = float(t[-1] - t[0])
+    width = max(GYRO_WINDOW, span / MAX_GYRO_WINDOWS) if window is None else window
+    edges = t[0] + width * np.arange(int(span / width + 1e-9) + 1)
+    pick = np.unique(np.searchsorted(t, edges - 1e-9 * width))
+    pick = pick[pick < t.size]
+    if pick[-1] != t.size - 1:  # the last, shorter window
+        pick = np.append(pick, t.size - 1)
+    return np.asarray(pick, dtype=np.int64)
+
+
+def _gyro_parts(data: RunData) -> tuple[IntArray, FloatArray, FloatArray]:
+    """Window ends and the two covariance parts of the window increments (*Gyro*)."""
+    pick = gyro_windows(data.meas_time)
+    at = data.meas_time[pick]
+    dt = np.diff(at)
+    g_diag = dt / max(float(np.median(dt)), _TINY)
+    travel = np.column_stack([np.interp(at, data.time, data.travel[:, j]) for j in (0, 1)])
+    m = dt.size
+    q_mat = np.zeros((m, m))
+    for j in (0, 1):
+        moved = np.flatnonzero(np.abs(np.diff(travel[:, j])) > 1e-12)
+        # each move replaces the wheel's rounding error: +new -old, the old one shared with
+        # the wheel's previous move
+        q_mat[moved, moved] += 2.0
+        q_mat[moved[1:], moved[:-1]] -= 1.0
+        q_mat[moved[:-1], moved[1:]] -= 1.0
+    return pick, g_diag, q_mat
+
+
 def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     """Predicted measurements of one run and their Jacobian.
 
@@ -316,7 +408,7 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     nuis = dict(zip(names, (float(v) for v in x[N_GLOBAL:]), strict=True))
     col = {name: N_GLOBAL + j for j, name in enumerate(names)}
     e, tt = data.encoder_heading, data.travel_sum
-    theta = nuis["theta0"] + g * (e + delta * tt)
+    theta = nuis.get("theta0", 0.0) + g * (e + delta * tt)
     d_theta = np.zeros((data.time.size, 4))  # over delta, g, mu, theta0
     d_theta[:, 0], d_theta[:, 1], d_theta[:, 3] = g * tt, e + delta * tt, 1.0
     i, w = _interp(data)
@@ -329,7 +421,8 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     def local(jac4: FloatArray) -> FloatArray:
         out = np.zeros((jac4.shape[0], p))
         out[:, :N_GLOBAL] = jac4[:, :N_GLOBAL]
-        out[:, col["theta0"]] = jac4[:, 3]
+        if "theta0" in col:
+            out[:, col["theta0"]] = jac4[:, 3]
         return out
 
     th_m = at(theta)
@@ -338,13 +431,10 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     if "beta" in col:
         jac_h[:, col["beta"]] = 1.0
     heading_pred = th_m + beta
-    quantity = "heading"
     if data.kind == "gyro":
-        quantity = "gyro"
-        since = data.meas_time - data.meas_time[0]
-        heading_pred = heading_pred + nuis["gyro_bias"] * since
-        jac_h[:, col["gyro_bias"]] = since
-    blocks = [Block(quantity, data.heading, data.heading_sigma, heading_pred, jac_h)]
+        blocks = [_gyro_block(data, th_m, jac_h, nuis["gyro_bias"], col["gyro_bias"])]
+    else:
+        blocks = [Block("heading", data.heading, data.heading_sigma, heading_pred, jac_h)]
     if data.kind == "wall" and data.lateral is not None and data.lateral_sigma is not None:
         _, y, _, d_y = _travel_xy(data, theta, d_theta, (delta, g, mu))
         m, face = data.mount_offset, theta + beta

@@ -6,6 +6,16 @@ global vector is ``[delta, g?, mu?, run_0 nuisance, run_1 nuisance, ...]``; a fi
 ``mu`` is 1 and a fixed gyro bias 0. Measurements are grouped for their noise by sensor and
 quantity (``"sonar heading"``, ``"sonar lateral"``, ``"imu gyro"``, ``"pose position"``):
 each group has one unknown noise scale, shared by the runs.
+
+Correlated rows. A gyro block (the increments of an integrated yaw over windows, see
+*Gyro* in :mod:`calib.lsq_model`) has the error covariance ``sigma^2 S``, ``S = lam_G G +
+lam_Q Q + lam_D D`` (rate noise, encoder rounding, level noise; weights summing to 1).
+:func:`stack` whitens such a block by the Cholesky factor ``S = L L^T``: rows ``L^-1 r``
+and ``L^-1 J`` are independent with variance ``sigma^2``, so the group scales, the fit and
+the information ``J^T S^-1 J / sigma^2`` work on them unchanged (generalised least
+squares). :func:`gyro_mixtures` estimates the weights per run by maximum likelihood from
+the block's unwhitened residuals (``Stacked.raw``): the profile ``m log(r^T S^-1 r / m) +
+log det S`` is minimised (Nelder-Mead over two logits, ``lam_G >= 1e-6``).
 """
 
 from __future__ import annotations
@@ -15,6 +25,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import linalg, optimize
 
 from calib.lsq_model import (
     N_GLOBAL,
@@ -30,6 +41,8 @@ __all__ = [
     "Layout",
     "Stacked",
     "group_sigmas",
+    "gyro_factors",
+    "gyro_mixtures",
     "information_inverse",
     "layout",
     "stack",
@@ -101,6 +114,9 @@ class Stacked:
         run: Run index of each row.
         weight: Relative weight of each row (rad or m).
         rel: The row's weight over its group's median weight (dimensionless).
+        raw: ``residual`` before the whitening of correlated blocks (rad or m).
+        rho: Per run, the weights ``(lam_G, lam_Q, lam_D)`` its gyro block was whitened
+            with, shape ``(runs, 3)`` (``(1, 0, 0)``: ``G`` alone).
     """
 
     residual: FloatArray
@@ -110,17 +126,71 @@ class Stacked:
     run: IntArray
     weight: FloatArray
     rel: FloatArray
+    raw: FloatArray
+    rho: FloatArray
 
 
-def stack(runs: Sequence[RunData], lay: Layout, x: ArrayLike) -> Stacked:
+def _factor(parts: tuple[FloatArray, FloatArray], lam: FloatArray) -> FloatArray:
+    """Lower Cholesky factor of ``S = lam_0 G + lam_1 Q + lam_2 D`` (module docstring)."""
+    g_diag, q_mat = parts
+    m = g_diag.size
+    cov = lam[1] * q_mat
+    idx = np.arange(m)
+    cov[idx, idx] += lam[0] * g_diag + 2.0 * lam[2]
+    cov[idx[1:], idx[:-1]] -= lam[2]
+    cov[idx[:-1], idx[1:]] -= lam[2]
+    return np.asarray(linalg.cholesky(cov, lower=True), dtype=np.float64)
+
+
+def _weights(z: FloatArray) -> FloatArray:
+    """Mixture weights from two free logits (``G``'s weight at least 1e-6)."""
+    e = np.exp(np.clip(np.concatenate([[0.0], z]), -30.0, 30.0))
+    w = e / e.sum()
+    w[0] = max(w[0], 1e-6)
+    return np.asarray(w / w.sum(), dtype=np.float64)
+
+
+def _whiten(factor: FloatArray, values: FloatArray) -> FloatArray:
+    """``L^-1 values`` for the lower factor ``L``."""
+    return np.asarray(linalg.solve_triangular(factor, values, lower=True), dtype=np.float64)
+
+
+def gyro_factors(runs: Sequence[RunData], rho: ArrayLike) -> tuple[FloatArray | None, ...]:
+    """Per run, the Cholesky factor of its gyro block's covariance, for :func:`stack`.
+
+    At the weights ``rho[run]``; None for runs without a gyro series.
+    """
+    mix = np.asarray(rho, dtype=np.float64)
+    return tuple(
+        _factor(data.gyro_parts[1:], mix[r]) if data.kind == "gyro" else None
+        for r, data in enumerate(runs)
+    )
+
+
+def stack(
+    runs: Sequence[RunData],
+    lay: Layout,
+    x: ArrayLike,
+    rho: ArrayLike | None = None,
+    factors: Sequence[FloatArray | None] | None = None,
+) -> Stacked:
     """Weighted residuals and Jacobian of every run at the pooled vector ``x``.
 
     Each row is divided by its relative weight over the median weight of its group, so a
-    group's noise scale is in the group's own units (rad or m).
+    group's noise scale is in the group's own units (rad or m). A run's gyro block is then
+    whitened with its mixture ``rho[run]`` (module docstring; None: ``G`` alone), or by
+    the given ``factors`` (:func:`gyro_factors` of the same ``rho``).
     """
     z = np.asarray(x, dtype=np.float64)
+    corr = (
+        np.tile(np.array([1.0, 0.0, 0.0]), (len(runs), 1))
+        if rho is None
+        else np.asarray(rho, dtype=np.float64)
+    )
     res, jacs, group, run, wts = [], [], [], [], []
+    spans: list[tuple[int, int, FloatArray | None, int]] = []
     names: list[str] = []
+    rows = 0
     for r, data in enumerate(runs):
         cols = lay.columns[r]
         for block in run_model(data, lay.local(r, z)):
@@ -135,21 +205,73 @@ def stack(runs: Sequence[RunData], lay: Layout, x: ArrayLike) -> Stacked:
             wts.append(block.weight)
             group.append(np.full(block.measured.size, names.index(key)))
             run.append(np.full(block.measured.size, r))
+            if block.parts is not None:
+                spans.append((rows, rows + block.measured.size, None, r))
+            rows += block.measured.size
     g_all = np.concatenate(group)
     w_all = np.concatenate(wts)
     rel = np.empty_like(w_all)
     for j in range(len(names)):
         mine = g_all == j
         rel[mine] = w_all[mine] / float(np.median(w_all[mine]))
+    raw = np.concatenate(res) / rel
+    residual, jac = raw.copy(), np.vstack(jacs) / rel[:, None]
+    made = gyro_factors(runs, corr) if factors is None and spans else factors
+    for start, stop, _, r in spans:
+        factor = made[r] if made is not None else None
+        if factor is None:
+            continue
+        residual[start:stop] = _whiten(factor, raw[start:stop])
+        jac[start:stop] = _whiten(factor, jac[start:stop])
     return Stacked(
-        residual=np.concatenate(res) / rel,
-        jac=np.vstack(jacs) / rel[:, None],
+        residual=residual,
+        jac=jac,
         group=g_all,
         groups=tuple(names),
         run=np.concatenate(run),
         weight=w_all,
         rel=rel,
+        raw=raw,
+        rho=corr.copy(),
     )
+
+
+def _mixture(r: FloatArray, parts: tuple[FloatArray, FloatArray], start: FloatArray) -> FloatArray:
+    """Maximum-likelihood mixture weights of the residuals ``r`` of one gyro block."""
+    m = r.size
+
+    def profile(z: FloatArray) -> float:
+        factor = _factor(parts, _weights(z))
+        w = _whiten(factor, r)
+        logdet = 2.0 * float(np.log(np.diag(factor)).sum())
+        return m * math.log(max(float(w @ w), 1e-300) / m) + logdet
+
+    z0 = np.log(np.maximum(start[1:], 1e-9) / max(float(start[0]), 1e-9))
+    best = optimize.minimize(profile, np.clip(z0, -10.0, 10.0), method="Nelder-Mead",
+                             options={"xatol": 1e-2, "fatol": 1e-4})  # fmt: skip
+    return _weights(np.asarray(best.x, dtype=np.float64))
+
+
+def gyro_mixtures(runs: Sequence[RunData], st: Stacked) -> FloatArray:
+    """Per run, the weights ``(lam_G, lam_Q, lam_D)`` of its gyro block's error covariance.
+
+    Shape ``(runs, 3)``; ``(1, 0, 0)`` for runs without one. From the unwhitened residuals
+    ``st.raw``, winsorised at six robust sigmas, by maximum likelihood (module docstring),
+    started from the weights ``st`` was whitened with.
+    """
+    out = np.tile(np.array([1.0, 0.0, 0.0]), (len(runs), 1))
+    gyro = np.array([name.endswith(" gyro") for name in st.groups])[st.group]
+    for r, data in enumerate(runs):
+        mine = gyro & (st.run == r)
+        if data.kind != "gyro" or int(mine.sum()) < 3:
+            continue
+        _, g_diag, q_mat = data.gyro_parts
+        raw = st.raw[mine]
+        limit = 6.0 * robust_sigma(raw / np.sqrt(g_diag + np.diag(q_mat)))
+        scale = np.sqrt(g_diag + np.diag(q_mat))
+        start = st.rho[r] if st.rho[r, 0] < 1.0 else np.full(3, 1.0 / 3.0)
+        out[r] = _mixture(np.clip(raw, -limit * scale, limit * scale), (g_diag, q_mat), start)
+    return out
 
 
 def start_vector(runs: Sequence[RunData], lay: Layout) -> FloatArray:
