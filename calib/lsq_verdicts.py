@@ -166,4 +166,3 @@ def lsq_warnings(
             "matching)"
         )
     return tuple(out)
-

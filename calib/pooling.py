@@ -323,7 +323,8 @@ def information_inverse(jac: FloatArray) -> FloatArray:
     p = jac.shape[1]
     d = np.linalg.norm(jac, axis=0)
     d = np.where(d > 0, d, 1.0)
-    _, sv, vt = np.linalg.svd(jac / d, full_matrices=True)
+    # vt must be p x p: the reduced SVD gives that when n >= p (and no n x n U).
+    _, sv, vt = np.linalg.svd(jac / d, full_matrices=jac.shape[0] < p)
     s_full = np.zeros(p)
     s_full[: sv.size] = sv
     good = s_full > 1e-13 * max(float(s_full.max(initial=0.0)), 1e-300)

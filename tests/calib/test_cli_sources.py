@@ -452,12 +452,6 @@ def test_inspect_does_not_call_one_of_two_pose_topics_the_only_one(straight_pose
 # Found on the way: why the IMU estimates take ~10 s ----------------------------------------
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="calib/pooling.py information_inverse takes the SVD with full_matrices=True: an "
-    "n x n U for n measurements (600 MB and ~2 s per call for an 8653-sample IMU run, "
-    "called 6 times per estimate); only vt is used",
-)
 def test_information_inverse_does_not_build_an_n_by_n_matrix():
     import tracemalloc
 
