@@ -99,6 +99,13 @@ def run_export(job: ExportJob) -> ExportOutcome:
             "the export writes the wheel diameter ratio only, not the wheelbase",
             stacklevel=2,
         )
+    if gains.scale is not None and job.fmt != "native":
+        warnings.warn(
+            f"{job.gains}: the gain file holds an estimated mean wheel diameter scale "
+            f"({gains.scale:.6g} of the nominal); the export writes the wheel diameter ratio "
+            "only, not the scale",
+            stacklevel=2,
+        )
     for target in (job.into, job.output):
         if target is not None and _same_file(target, job.gains):
             raise ExportError(f"{target}: the export would overwrite the gain file itself")

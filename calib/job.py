@@ -227,7 +227,10 @@ def gain_file(
         created=GainFile.now(),
         tool_version=__version__,
         recorded_gains=recorded_gains,
-        wheelbase=result.wheelbase,
+        wheelbase=result.wheelbase
+        if result.wheelbase is not None and result.wheelbase > 0
+        else None,
+        scale=result.scale,
     )
 
 

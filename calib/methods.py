@@ -346,10 +346,13 @@ def run_methods(
             f"mrac estimates one run at a time, got {len(runs)} logs; pool several logs "
             "with --method lsq"
         )
-    if "mrac" in names and not _has_sonar(runs[0]):
+    first = runs[0]
+    carried = [c for c in (first.scan, first.imu, first.reference) if c is not None]
+    if "mrac" in names and not _has_sonar(first) and carried:
+        # A log of another heading source; a log of none gets the MRAC's own verdict.
         raise MethodUnsupportedError(
             "mrac replays the paper's law on the two side sonars, and this log has no sonar "
-            "readings: use --method lsq (or auto)"
+            "readings but another heading source: use --method lsq (or auto)"
         )
     lsq: LsqResult | CalibError
     if "lsq" in names:

@@ -6,6 +6,7 @@ Layout::
     ratio: 1.00401            # implied d_right / d_left
     method: mrac              # mrac or lsq (older files: mrac-replay-<law>)
     wheelbase: 0.5203         # optional: the estimated wheelbase (m), when the method gave one
+    scale: 0.9998             # optional: estimated true mean wheel diameter / nominal
     converged: true
     reason: ...               # why not converged (empty when converged)
     ci95: [1.00392, 1.00410]  # 95 % interval of c_right (c_left = 1)
@@ -65,6 +66,8 @@ class GainFile:
             controller file is still the one the robot ran with.
         wheelbase: Wheelbase the method estimated (m), None when it estimated none (the
             nominal one is ``robot["wheelbase"]``).
+        scale: Estimated true mean wheel diameter over the nominal ``robot["wheel_diameter"]``
+            (dimensionless; a usable position reference fixes it), None when not estimated.
     """
 
     c_left: float
@@ -80,6 +83,7 @@ class GainFile:
     tool_version: str
     recorded_gains: tuple[float, float] | None = None
     wheelbase: float | None = None
+    scale: float | None = None
 
     @property
     def ratio(self) -> float:
@@ -103,6 +107,8 @@ def gains_text(gains: GainFile) -> str:
     }
     if gains.wheelbase is not None:
         doc["wheelbase"] = gains.wheelbase
+    if gains.scale is not None:
+        doc["scale"] = gains.scale
     doc |= {
         "converged": gains.converged,
         "reason": gains.reason,
@@ -192,6 +198,11 @@ def read_gains(path: Path) -> GainFile:
         wheelbase = _get(doc, "wheelbase", float, path)
         if not wheelbase > 0:
             raise GainFileError(f"{path}: wheelbase must be positive")
+    scale = None
+    if doc.get("scale") is not None:
+        scale = _get(doc, "scale", float, path)
+        if not scale > 0:
+            raise GainFileError(f"{path}: scale must be positive")
     created = _get(doc, "created", str, path)
     try:
         datetime.fromisoformat(created)
@@ -211,4 +222,5 @@ def read_gains(path: Path) -> GainFile:
         tool_version=_get(doc, "tool_version", str, path),
         recorded_gains=recorded,
         wheelbase=wheelbase,
+        scale=scale,
     )

@@ -191,6 +191,39 @@ def test_export_says_it_did_not_export_the_wheelbase(tmp_path):
     ] == pytest.approx(GAINS.ratio)
 
 
+def test_an_estimated_scale_is_kept_in_the_gain_file_and_not_exported(tmp_path):
+    path = tmp_path / "g.yaml"
+    write_gains(path, replace(GAINS, method="lsq", scale=0.9512))
+    assert read_gains(path).scale == 0.9512
+    result = runner.invoke(app, ["export", str(path), "--controller", "base"])
+    assert result.exit_code == ExitCode.OK, result.output
+    assert "not the scale" in result.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(path.read_text().replace("scale: 0.9512\n", "scale: 0.0\n", 1))
+    refused = runner.invoke(app, ["export", str(bad)])
+    assert refused.exit_code == ExitCode.INVALID_INPUT
+    assert "scale must be positive" in refused.stderr
+
+
+def test_a_pose_run_with_positions_writes_its_scale(tmp_path):
+    """The simulated robot's mean diameter is the nominal one: a robot file 5 % too large
+    makes the true mean diameter 1/1.05 of the file's (0.152 / 0.1596)."""
+    log = tmp_path / "pose.mcap"
+    made = runner.invoke(
+        app, ["simulate", "legs", "--pose", "--seed", "4", "--format", "mcap", "-o", str(log)]
+    )
+    assert made.exit_code == ExitCode.OK, made.output
+    robot = tmp_path / "pose.robot.yaml"
+    text = robot.read_text()
+    assert "wheel_diameter: 0.152" in text
+    text = text.replace("wheel_diameter: 0.152", "wheel_diameter: 0.1596")
+    robot.write_text(text.replace("use_position: false", "use_position: true"))
+    out = tmp_path / "g.yaml"
+    result = runner.invoke(app, ["estimate", str(log), "-o", str(out)])
+    assert result.exit_code == ExitCode.OK, result.output
+    assert read_gains(out).scale == pytest.approx(0.152 / 0.1596, rel=1e-3)
+
+
 def test_a_gain_file_wheelbase_must_be_positive(tmp_path):
     path = tmp_path / "g.yaml"
     write_gains(path, replace(GAINS, wheelbase=0.5))

@@ -468,3 +468,32 @@ def test_information_inverse_does_not_build_an_n_by_n_matrix():
         tracemalloc.stop()
     np.testing.assert_allclose(cov, np.linalg.inv(jac.T @ jac), rtol=1e-9)
     assert peak < 8e6, f"{peak / 1e6:.0f} MB for a 3000 x 8 Jacobian"
+
+
+# Review findings: a heading source that gives nothing, mrac without sonars -------------------
+
+
+def test_auto_does_not_fall_back_to_the_sonars_when_the_laser_gives_nothing(laser, tmp_path):
+    """A laser mounted backwards (the robot file says yaw 0, the truth is pi) fits no wall
+    in the wall sector: the estimate says so (exit 4) instead of using the sonars quietly."""
+    robot = laser.with_name(f"{laser.stem}.robot.yaml").read_text()
+    assert "sector_min: null" in robot
+    wrong = tmp_path / "wrong.robot.yaml"
+    # The wall sector on the other side of the laser: what a backwards mounting sees.
+    wrong.write_text(
+        robot.replace("sector_min: null", "sector_min: -2.618").replace(
+            "sector_max: null", "sector_max: -0.524"
+        )
+    )
+    result = run("estimate", laser, "--robot", wrong, "--json")
+    assert result.exit_code == ExitCode.NOT_CONVERGED, result.output
+    doc = json.loads(result.stdout)
+    assert doc["method"] == "lsq"
+    assert doc["failed_test"] == "measurements"
+
+
+def test_mrac_on_a_log_without_sonars_is_a_usage_error(pose):
+    result = run("estimate", pose, "--method", "mrac")
+    assert result.exit_code == ExitCode.USAGE
+    assert "use --method lsq" in result.stderr
+    assert result.stderr.count("\n") == 1

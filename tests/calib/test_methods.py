@@ -11,6 +11,7 @@ import pytest
 from calib.errors import ExitCode
 from calib.estimate import estimate_gains
 from calib.loading import load_run
+from calib.lsq_verdicts import lsq_warnings
 from calib.methods import (
     MethodResult,
     MethodUnsupportedError,
@@ -104,6 +105,10 @@ def test_lsq_verdicts_name_the_first_failed_test(wall):
     name, reason = lsq_verdict(undetermined, 8.0)
     assert name == "ratio_determined"
     assert "no x: the ratio is not y" in reason
+    backwards = replace(est, wheelbase=-0.52, wheelbase_ci95=(-0.53, -0.51))
+    name, reason = lsq_verdict(backwards, 8.0)
+    assert name == "heading_sign"
+    assert "imu.roll" in reason
     quiet = {k: (1e-12 if k.endswith("heading") else v) for k, v in est.noise.items()}
     assert lsq_verdict(replace(est, noise=quiet), 8.0)[0] == "noise"
     wide = replace(est, ci95=(est.ratio - 0.003, est.ratio + 0.003))
@@ -148,3 +153,23 @@ def test_a_tie_goes_to_the_papers_mrac():
     best, _ = recommend([_result("mrac", 1.06e-4), _result("lsq", 1.0e-4)])
     assert best is not None
     assert best.method == "lsq"
+
+
+def test_lsq_warnings_for_many_outliers_and_an_odometry_like_reference(wall):
+    run, robot = wall
+    est = run_method("lsq", [run], robot).lsq
+    assert est is not None
+    assert lsq_warnings(est, 1.0) == ()
+    many = replace(est, n_outliers=est.n_measurements // 5)
+    (note,) = lsq_warnings(many, 1.0)
+    assert "time alignment" in note
+    odometry = replace(
+        est,
+        sensors=("pose",),
+        noise={"pose heading": 2e-5},
+        ratio=1.0 + 0.5 * est.sigma,
+    )
+    (note,) = lsq_warnings(odometry, 1.0)
+    assert "is it the wheel odometry?" in note
+    assert lsq_warnings(replace(odometry, noise={"pose heading": 1e-3}), 1.0) == ()
+    assert lsq_warnings(replace(odometry, ratio=1.004), 1.0) == ()
