@@ -162,6 +162,11 @@ def _simulate(robot: Robot, path: tuple[Segment, ...], ratio: float, sonar: bool
 
 
 def _truth_series(sim: SimResult, kind: str, noise: PlanNoise) -> AbsoluteSeries:
+    """The plan run's true pose as a noise-free series of ``kind`` at ``noise.rate`` (Hz).
+
+    ``laser``: a ``wall`` series as a laser's wall fit gives it (heading and distance from
+    the robot centre, one per scan), the wall 1.5 m to the left.
+    """
     every = max(1, round(1.0 / (noise.rate * sim.config.drive.period)))
     idx = np.arange(0, sim.time.size, every)
     yaw = sim.pose[idx, 2]
@@ -169,8 +174,16 @@ def _truth_series(sim: SimResult, kind: str, noise: PlanNoise) -> AbsoluteSeries
     extra: dict[str, object] = {}
     if kind == "pose" and noise.position > 0:
         extra = {"position": sim.pose[idx, :2], "position_sigma": np.full(k, noise.position)}
+    if kind == "laser":  # a wall on the left along x: heading = yaw, distance from the centre
+        if not noise.lateral > 0:
+            raise PlanningError("a laser plan needs the per-scan wall distance noise (m)")
+        extra = {
+            "lateral": 1.5 - sim.pose[idx, 1],
+            "lateral_sigma": np.full(k, noise.lateral),
+            "side": 1,
+        }
     return AbsoluteSeries(
-        kind=kind,
+        kind="wall" if kind == "laser" else kind,
         sensor="plan",
         source="plan run",
         time_ns=np.round(sim.time[idx] * 1e9).astype(np.int64),

@@ -16,7 +16,7 @@ from formats.robot import Robot
 
 __all__ = ["SOURCES", "Plan", "plan"]
 
-SOURCES = {"sonar": "wall", "imu": "heading", "pose": "pose"}
+SOURCES = {"sonar": "wall", "laser": "laser", "imu": "heading", "pose": "pose"}
 """Heading sources ``calib plan`` plans for, and the series kind each gives."""
 
 
@@ -25,7 +25,7 @@ class Plan:
     """What a calibration run needs.
 
     Attributes:
-        source: ``sonar``, ``imu`` (yaw from the orientation) or ``pose``.
+        source: ``sonar``, ``laser``, ``imu`` (yaw from the orientation) or ``pose``.
         kind: Series kind of the plan runs.
         noise: The noise planned with.
         target: Target standard deviation of the ratio (dimensionless).
@@ -61,14 +61,15 @@ def plan(
             (about ``sqrt(2) sigma_range / separation`` over the kept readings' mean), an IMU
             yaw or a pose yaw.
         target: Target standard deviation of the ratio ``d_R / d_L``.
-        source: ``sonar``, ``imu`` or ``pose``.
-        lateral_noise: Standard deviation of one sonar wall distance (m); None: what the
+        source: ``sonar``, ``laser``, ``imu`` or ``pose``.
+        lateral_noise: Standard deviation of one wall distance (m; required for a laser: one
+            scan's fit); for sonars None means what the
             heading noise implies for two sonars of equal range noise ``sigma_r`` (heading
             ``sqrt(2) sigma_r / s``, distance, the mean of the two, ``sigma_r / sqrt(2)``:
             ``noise s / 2``, ``s`` the robot file's ``sonar.separation``).
         position_noise: Of one pose coordinate (m), when the positions are usable; None: the
             pose gives its yaw only.
-        rate: Measurement rate of an IMU or pose source (Hz).
+        rate: Measurement rate of a laser, IMU or pose source (Hz).
         wheelbase_target: Target standard deviation of the wheelbase (m), or None.
         speed: Driving speed (m/s).
 
@@ -84,9 +85,13 @@ def plan(
     kind = SOURCES[source]
     if kind == "wall" and lateral_noise is None:
         lateral_noise = 0.5 * noise * robot.sonar.separation
+    if kind == "laser" and lateral_noise is None:
+        raise PlanningError("a laser plan needs --lateral-noise: the per-scan wall distance sd, m")
     noises = PlanNoise(
         heading=noise,
-        lateral=lateral_noise if lateral_noise is not None and kind == "wall" else math.nan,
+        lateral=lateral_noise
+        if lateral_noise is not None and kind in ("wall", "laser")
+        else math.nan,
         position=position_noise if position_noise is not None and kind == "pose" else math.nan,
         rate=rate,
     )
@@ -96,7 +101,7 @@ def plan(
     )
     turns = None
     if wheelbase_target is not None:
-        if kind == "wall":
+        if kind in ("wall", "laser"):
             raise PlanningError(
                 "a wall run has no turns: plan the wheelbase with --source imu or pose"
             )

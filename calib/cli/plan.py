@@ -22,6 +22,7 @@ class PlanSource(StrEnum):
     """Heading sources a run can be planned for."""
 
     SONAR = "sonar"
+    LASER = "laser"
     IMU = "imu"
     POSE = "pose"
 
@@ -63,7 +64,9 @@ def plan(
     lateral_noise: Annotated[
         float | None,
         typer.Option(
-            help="Sonar wall-distance noise, m (default: headings only).", callback=_positive
+            help="Wall-distance noise, m: a sonar pair's (default: noise x separation / 2) "
+            "or one laser scan's fit (required for a laser).",
+            callback=_positive,
         ),
     ] = None,
     position_noise: Annotated[
@@ -73,7 +76,7 @@ def plan(
         ),
     ] = None,
     rate: Annotated[
-        float, typer.Option(help="IMU or pose measurement rate, Hz.", callback=_positive)
+        float, typer.Option(help="Laser, IMU or pose measurement rate, Hz.", callback=_positive)
     ] = 10.0,
     wheelbase_target: Annotated[
         float | None,

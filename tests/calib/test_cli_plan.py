@@ -11,12 +11,13 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from calib.cli.main import app
 from calib.errors import ExitCode
-from calib.planning import PlanNoise, plan_length, plan_turns
+from calib.planning import PlanNoise, lsq_ratio_sigma, plan_length, plan_turns
 from formats.robot import Robot
 
 runner = CliRunner()
@@ -60,6 +61,36 @@ def test_a_pose_plan_with_a_wheelbase_target_plans_the_turns(robot_file):
     assert doc["turns"]["turns"] == direct.turns
     assert doc["turns"]["wheelbase_sigma"] <= 1e-3
     assert math.isclose(doc["turns"]["angle"], math.pi / 2)
+
+
+def test_a_laser_plan_predicts_the_sigma_of_simulated_laser_runs(tmp_path):
+    """The plan's model (a noise-free wall series at the scan rate) against real laser
+    runs: simulated scans, RANSAC/TLS wall fits and the estimator's own sigma, with the
+    noise each run shows; the plan's sigma at the run's length within 20 % of their median."""
+    sigmas, headings, laterals = [], [], []
+    for seed in range(5):
+        log = tmp_path / f"laser{seed}.mcap"
+        made = runner.invoke(
+            app,
+            ["simulate", "wall", "--no-adapt", "--laser", "--seed", str(100 + seed),
+             "--format", "mcap", "-o", str(log)],
+        )  # fmt: skip
+        assert made.exit_code == ExitCode.OK, made.output
+        doc = json.loads(runner.invoke(app, ["estimate", str(log), "--json"]).stdout)
+        assert doc["method"] == "lsq"
+        sigmas.append(doc["sigma"])
+        headings.append(doc["noise"]["heading_rad"])
+        laterals.append(doc["noise"]["lateral_m"])
+    robot = Robot()
+    noise = PlanNoise(
+        heading=float(np.median(headings)), lateral=float(np.median(laterals)), rate=10.0
+    )
+    predicted = lsq_ratio_sigma(robot, noise, 8.0, kind="laser")
+    assert predicted == pytest.approx(float(np.median(sigmas)), rel=0.2)
+    args = ["plan", "--robot", str(log.with_name("laser0.robot.yaml")), "--noise", "5e-4"]
+    result = runner.invoke(app, [*args, "--target", "1e-5", "--source", "laser"])
+    assert result.exit_code == ExitCode.INVALID_INPUT
+    assert "--lateral-noise" in result.stderr
 
 
 def test_a_wheelbase_target_on_a_wall_run_is_refused(robot_file):

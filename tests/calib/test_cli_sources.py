@@ -389,11 +389,15 @@ def test_plan_gives_a_run_length(laser, source):
         assert length["sigma"] <= 1e-5
 
 
-def test_plan_has_no_laser_source_yet(laser):
+def test_a_laser_plan_needs_its_lateral_noise(laser):
     robot = laser.with_name(f"{laser.stem}.robot.yaml")
-    result = run("plan", "--robot", robot, "--noise", "5e-4", "--target", "1e-5", "--source",
-                 "laser")  # fmt: skip
-    assert result.exit_code == ExitCode.USAGE
+    args = ("plan", "--robot", robot, "--noise", "5e-4", "--target", "1e-5", "--source", "laser")
+    assert run(*args).exit_code == ExitCode.INVALID_INPUT
+    result = run(*args, "--lateral-noise", "7e-4", "--json")
+    assert result.exit_code == ExitCode.OK, result.output
+    (length,) = json.loads(result.stdout)["lengths"]
+    assert length["method"] == "lsq"
+    assert length["sigma"] <= 1e-5
 
 
 # 8. calib inspect -----------------------------------------------------------------------
