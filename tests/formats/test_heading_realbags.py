@@ -26,6 +26,11 @@ REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
 HUSKY = REALBAGS / "robot_localization-husky-test1.bag"
 JACKAL = REALBAGS / "robot_localization-jackal-test2.bag"
 JACKAL_ODOM = "/jackal_velocity_controller/odom"
+
+pytestmark = pytest.mark.skipif(
+    not (HUSKY.exists() and JACKAL.exists()),
+    reason="the real bags of ../shared/realbags are not beside this checkout",
+)
 # Message counts from the realbags README.
 COUNTS = {
     (HUSKY, "/imu/data"): 11865,
