@@ -55,9 +55,9 @@ from calib.crlb import (
     ratio_crlb,
     ratio_from_delta,
 )
-from calib.extract import sonar_orientations
 from calib.lsq_model import RunData, RunDataError, robust_sigma, run_data
 from calib.lsq_runs import LsqResult, estimate_lsq_runs
+from calib.sources import NoHeadingSourceError, sonar_series
 from formats.robot import Robot
 from formats.run import RunLog
 from replay._types import ArrayLike, BoolArray, FloatArray
@@ -146,33 +146,23 @@ def wall_run_data(
     Raises:
         WallRunDataError: Fewer than three valid sonar measurements.
     """
-    series = sonar_orientations(run, robot)
-    valid = np.isfinite(series.theta) & np.isfinite(series.distance)
-    if int(valid.sum()) < 3:
-        raise WallRunDataError(
-            f"{run.metadata.source or 'log'}: sonar: only {int(valid.sum())} valid "
-            "measurements, at least 3 needed"
-        )
+    try:
+        series = sonar_series(run, robot, stagger_correction=stagger_correction)
+    except NoHeadingSourceError as err:
+        raise WallRunDataError(str(err)) from err
     t = run.time
     rim = math.pi * robot.wheel_diameter / robot.encoder_counts_per_rev
     ticks = run.ticks.astype(np.float64)
-    travel = (ticks - ticks[0]) * rim
-    theta = series.theta
-    if stagger_correction:
-        s = robot.sonar.separation
-        centre = 0.5 * (travel[:, 0] + travel[:, 1])
-        span = np.maximum(series.time - series.start, 1e-9)
-        speed = (np.interp(series.time, t, centre) - np.interp(series.start, t, centre)) / span
-        theta = theta * s / (s - speed * (series.rear_mean - series.front_mean))
-    mean_time = 0.5 * (series.front_mean + series.rear_mean)
+    if series.lateral is None:  # a wall series always has its distances
+        raise WallRunDataError("sonar: no wall distances")
     return WallRunData(
         time=t,
-        travel=travel,
+        travel=(ticks - ticks[0]) * rim,
         wheelbase=robot.wheelbase,
-        side=1 if robot.sonar.wall_side == "left" else -1,
-        meas_time=np.clip(mean_time[valid], t[0], t[-1]),
-        theta=theta[valid],
-        distance=series.distance[valid],
+        side=series.side,
+        meas_time=run.seconds(series.time_ns),
+        theta=series.heading,
+        distance=series.lateral,
         mount_offset=mount_offset,
     )
 

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from formats.channels import frozen_array
 from formats.errors import RunModelError
 
 __all__ = ["KINDS", "AbsoluteSeries"]
@@ -34,15 +35,6 @@ KINDS = ("wall", "heading", "gyro", "pose")
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
-
-
-def _frozen(value: Any, dtype: type, name: str) -> Any:
-    try:
-        out: Any = np.array(value, dtype=dtype)
-    except (TypeError, ValueError) as err:
-        raise RunModelError(f"{name}: cannot convert to {np.dtype(dtype).name}: {err}") from err
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)
@@ -84,7 +76,7 @@ class AbsoluteSeries:
         """Validate kinds, shapes and values; freeze the arrays."""
         if self.kind not in KINDS:
             raise RunModelError(f"absolute series: kind {self.kind!r} not in {KINDS}")
-        t = _frozen(self.time_ns, np.int64, "absolute time")
+        t = frozen_array(self.time_ns, np.int64, "absolute time")
         if t.ndim != 1 or np.any(np.diff(t) < 0):
             raise RunModelError("absolute time: expected non-decreasing timestamps (ns)")
         object.__setattr__(self, "time_ns", t)
@@ -111,7 +103,7 @@ class AbsoluteSeries:
             raise RunModelError(f"absolute series: a {self.kind} series has no position")
 
     def _column(self, name: str, shape: tuple[int, ...]) -> Any:
-        column = _frozen(getattr(self, name), np.float64, f"absolute {name}")
+        column = frozen_array(getattr(self, name), np.float64, f"absolute {name}")
         if column.shape != shape or not np.all(np.isfinite(column)):
             raise RunModelError(f"absolute {name}: expected finite values of shape {shape}")
         return column

@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from formats.errors import RunModelError
 
-__all__ = ["ImuChannel", "PoseChannel", "ScanChannel"]
+__all__ = ["ImuChannel", "PoseChannel", "ScanChannel", "frozen_array"]
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -25,9 +25,14 @@ FloatArray = npt.NDArray[np.float64]
 _POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "nav_msgs/msg/Odometry")
 
 
-def _frozen(array: Any, dtype: type, name: str) -> Any:
+def frozen_array(value: Any, dtype: type, name: str) -> Any:
+    """A read-only copy of ``value`` as ``dtype``.
+
+    Raises:
+        RunModelError: ``value`` cannot be converted (the message names ``name``).
+    """
     try:
-        out: Any = np.array(array, dtype=dtype)
+        out: Any = np.array(value, dtype=dtype)
     except (TypeError, ValueError) as err:
         raise RunModelError(f"{name}: cannot convert to {np.dtype(dtype).name}: {err}") from err
     out.setflags(write=False)
@@ -35,7 +40,7 @@ def _frozen(array: Any, dtype: type, name: str) -> Any:
 
 
 def _times(value: Any, name: str) -> IntArray:
-    t: IntArray = _frozen(value, np.int64, f"{name} time")
+    t: IntArray = frozen_array(value, np.int64, f"{name} time")
     if t.ndim != 1:
         raise RunModelError(f"{name} time: expected a 1-D array of timestamps (ns)")
     if np.any(np.diff(t) < 0):
@@ -72,11 +77,11 @@ class ScanChannel:
         t = _times(self.time_ns, "scan")
         object.__setattr__(self, "time_ns", t)
         for name in ("angle_min", "angle_increment", "range_min", "range_max"):
-            column = _frozen(getattr(self, name), np.float64, f"scan {name}")
+            column = frozen_array(getattr(self, name), np.float64, f"scan {name}")
             if column.shape != t.shape or not np.all(np.isfinite(column)):
                 raise RunModelError(f"scan {name}: expected {t.size} finite values")
             object.__setattr__(self, name, column)
-        ranges = _frozen(self.ranges, np.float64, "scan ranges").copy()
+        ranges = frozen_array(self.ranges, np.float64, "scan ranges").copy()
         if ranges.ndim != 2 or ranges.shape[0] != t.size:
             raise RunModelError(
                 f"scan ranges: expected shape ({t.size}, n_beams), got {ranges.shape}"
@@ -120,8 +125,8 @@ class ImuChannel:
         """Validate shapes and freeze the arrays."""
         t = _times(self.time_ns, "imu")
         object.__setattr__(self, "time_ns", t)
-        q = _frozen(self.orientation, np.float64, "imu orientation")
-        w = _frozen(self.angular_velocity, np.float64, "imu angular_velocity")
+        q = frozen_array(self.orientation, np.float64, "imu orientation")
+        w = frozen_array(self.angular_velocity, np.float64, "imu angular_velocity")
         if q.shape != (t.size, 4) or w.shape != (t.size, 3):
             raise RunModelError(
                 f"imu: expected orientation ({t.size}, 4) and angular_velocity ({t.size}, 3)"
@@ -169,7 +174,7 @@ class PoseChannel:
             raise RunModelError(
                 f"pose: msgtype {self.msgtype!r} is not one of {', '.join(_POSE_TYPES)}"
             )
-        p = _frozen(self.pose, np.float64, "pose")
+        p = frozen_array(self.pose, np.float64, "pose")
         if p.shape != (t.size, 3) or not np.all(np.isfinite(p)):
             raise RunModelError(f"pose: expected {t.size} finite (x, y, yaw) rows")
         object.__setattr__(self, "pose", p)

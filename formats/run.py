@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from formats.channels import ImuChannel, PoseChannel, ScanChannel
+from formats.channels import ImuChannel, PoseChannel, ScanChannel, frozen_array
 from formats.errors import RunModelError
 
 if TYPE_CHECKING:
@@ -25,15 +25,6 @@ __all__ = ["RunLog", "RunMetadata", "SonarChannel"]
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
-
-
-def _frozen(array: Any, dtype: type, name: str) -> Any:
-    try:
-        out: Any = np.array(array, dtype=dtype)
-    except (TypeError, ValueError) as err:
-        raise RunModelError(f"{name}: cannot convert to {np.dtype(dtype).name}: {err}") from err
-    out.setflags(write=False)
-    return out
 
 
 def _check_time(time_ns: IntArray, name: str) -> None:
@@ -59,8 +50,8 @@ class SonarChannel:
 
     def __post_init__(self) -> None:
         """Validate and freeze the arrays."""
-        t = _frozen(self.time_ns, np.int64, "sonar time")
-        r = _frozen(self.range_m, np.float64, "sonar range")
+        t = frozen_array(self.time_ns, np.int64, "sonar time")
+        r = frozen_array(self.range_m, np.float64, "sonar range")
         _check_time(t, "sonar time")
         if r.shape != t.shape:
             raise RunModelError(f"sonar: {t.size} times but {r.size} ranges")
@@ -131,7 +122,7 @@ class RunLog:
 
     def __post_init__(self) -> None:
         """Validate shapes, monotonic time and finite values; freeze the arrays."""
-        t = _frozen(self.time_ns, np.int64, "time")
+        t = frozen_array(self.time_ns, np.int64, "time")
         _check_time(t, "time")
         if t.size and np.any(np.diff(t) == 0):
             raise RunModelError("time: repeated timestamp (must be strictly increasing)")
@@ -148,7 +139,7 @@ class RunLog:
             raise RunModelError("gains: must be positive")
 
     def _column(self, value: Any, dtype: type, name: str, width: int) -> Any:
-        column = _frozen(value, dtype, name)
+        column = frozen_array(value, dtype, name)
         if column.shape != (self.time_ns.size, width):
             raise RunModelError(
                 f"{name}: expected shape ({self.time_ns.size}, {width}), got {column.shape}"
