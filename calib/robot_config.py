@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, fields, is_dataclass, replace
 from pathlib import Path
+from typing import Any, Literal
 
 from calib.errors import CalibError, ExitCode
 from formats.robot import (
@@ -22,17 +23,25 @@ from replay.simulator import NominalRobot, SimConfig
 from replay.sonar import SonarFilterConfig
 
 __all__ = [
+    "DEFAULTS_WARNING",
+    "GEOMETRY_SOURCES",
+    "TOPIC_OVERRIDES",
+    "GeometrySource",
     "HeadingTopicError",
+    "ResolvedRobot",
+    "RobotOptions",
     "coupling_config",
     "drive_config",
     "filter_config",
     "find_robot_file",
     "mrac_config",
     "nominal_robot",
+    "resolve",
     "resolve_robot",
     "robot_from_sim",
     "sim_config",
     "with_heading",
+    "with_topics",
 ]
 
 
@@ -195,3 +204,123 @@ def resolve_robot(
     path = robot_file if robot_file is not None else find_robot_file(log)
     robot = load_robot(path) if path is not None else Robot()
     return with_heading(robot, heading), path
+
+
+GeometrySource = Literal["robot-file", "controller-yaml", "urdf", "defaults"]
+"""Where a robot's nominal geometry came from (``geometry_source`` in the JSON)."""
+
+GEOMETRY_SOURCES: tuple[GeometrySource, ...] = (
+    "robot-file",
+    "controller-yaml",
+    "urdf",
+    "defaults",
+)
+
+TOPIC_OVERRIDES: dict[str, str] = {
+    "wheels": "wheels.joint_states_topic",
+    "heading": "heading.topic",
+    "sonar_front": "sonar.front_topic",
+    "sonar_rear": "sonar.rear_topic",
+    "cmd_vel": "topics.cmd_vel",
+    "gains": "topics.gains",
+    "ground_truth": "topics.ground_truth",
+    "odometry": "topics.odometry",
+}
+"""Topic roles a command line may override, and the robot-file key each one replaces."""
+
+
+@dataclass(frozen=True)
+class RobotOptions:
+    """Where a command's robot description comes from, as given on the command line.
+
+    Attributes:
+        robot_file: ``--robot FILE``, or None to look beside the log.
+        controller_yaml: ``--controller-yaml FILE`` (diff_drive_controller parameters).
+        urdf: ``--urdf FILE``.
+        topics: Topic overrides as ``(role, topic)`` pairs, roles from
+            :data:`TOPIC_OVERRIDES` (``--wheels-topic``, ``--heading``, ...); they win over
+            the robot file's keys.
+    """
+
+    robot_file: Path | None = None
+    controller_yaml: Path | None = None
+    urdf: Path | None = None
+    topics: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def heading(self) -> str | None:
+        """The ``--heading`` topic, or None."""
+        return dict(self.topics).get("heading")
+
+
+@dataclass(frozen=True)
+class ResolvedRobot:
+    """A robot description with where it came from.
+
+    Attributes:
+        robot: The description the command uses (overrides applied).
+        path: The robot file read, or None.
+        geometry_source: Where the nominal geometry (wheelbase, wheel diameter) came from.
+        warnings: What the caller must tell the user (for example that the geometry is the
+            built-in defaults).
+    """
+
+    robot: Robot
+    path: Path | None
+    geometry_source: GeometrySource
+    warnings: tuple[str, ...] = ()
+
+
+def _set_key(robot: Robot, key: str, value: Any) -> Robot:
+    """``robot`` with the dotted robot-file ``key`` (``section.name``) set to ``value``."""
+    head, _, rest = key.partition(".")
+    section: Any = getattr(robot, head)
+    if not is_dataclass(section) or rest not in {f.name for f in fields(section)}:
+        raise ValueError(f"no robot-file key {key}")  # a programming error, not a user's
+    changed: Any = replace(section, **{rest: value})  # type: ignore[type-var]
+    return replace(robot, **{head: changed})
+
+
+def with_topics(robot: Robot, topics: tuple[tuple[str, str], ...]) -> Robot:
+    """``robot`` with command-line topic overrides applied (see :data:`TOPIC_OVERRIDES`).
+
+    Raises:
+        HeadingTopicError: An empty topic name (a usage error).
+    """
+    for role, topic in topics:
+        if role not in TOPIC_OVERRIDES:
+            raise HeadingTopicError(f"unknown topic role {role!r}")
+        if not topic.strip():
+            flag = "--heading" if role == "heading" else f"--{role.replace('_', '-')}-topic"
+            raise HeadingTopicError(f"{flag}: the topic name is empty")
+        robot = _set_key(robot, TOPIC_OVERRIDES[role], topic.strip())
+    return robot
+
+
+_D = Robot()
+DEFAULTS_WARNING = (
+    "no robot geometry given (no robot file, --controller-yaml or --urdf): using the built-in "
+    f"defaults (wheelbase {_D.wheelbase:g} m, wheel diameter {_D.wheel_diameter:g} m, "
+    f"{_D.encoder_counts_per_rev} counts/rev); the estimate is only as right as they are"
+)
+"""The warning every command gives when it runs on the built-in geometry."""
+
+
+def resolve(log: Path, options: RobotOptions) -> ResolvedRobot:
+    """The robot description a command on ``log`` uses, and where it came from.
+
+    Precedence: command-line flags > robot file > controller YAML > URDF > built-in defaults.
+
+    Args:
+        log: The log the robot drove (a robot file beside it is found).
+        options: What the command line gave.
+
+    Raises:
+        RobotFileError: An unreadable or invalid robot file.
+        HeadingTopicError: An empty topic override.
+    """
+    path = options.robot_file if options.robot_file is not None else find_robot_file(log)
+    robot = load_robot(path) if path is not None else Robot()
+    source: GeometrySource = "robot-file" if path is not None else "defaults"
+    notes = (DEFAULTS_WARNING,) if source == "defaults" else ()
+    return ResolvedRobot(with_topics(robot, options.topics), path, source, notes)
