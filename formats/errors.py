@@ -8,6 +8,7 @@ __all__ = [
     "FormatError",
     "GainFileError",
     "LogFormatError",
+    "NoWheelSourceError",
     "OutputError",
     "RobotFileError",
     "RunModelError",
@@ -21,6 +22,10 @@ class FormatError(Exception):
 
 class LogFormatError(FormatError, ValueError):
     """A log file is unreadable or its content is invalid."""
+
+
+class NoWheelSourceError(LogFormatError):
+    """A log holds no wheel encoder source (no wheel JointState, nor odometry usable instead)."""
 
 
 class RunModelError(FormatError, ValueError):

@@ -12,7 +12,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from formats.errors import UnknownColumnWarning
+from formats.errors import LogFormatError, NoWheelSourceError, UnknownColumnWarning
 from formats.heading_topics import TRUTH_HINTS, resolve_heading
 from formats.topic_map import (
     JOINT_STATE,
@@ -216,9 +216,9 @@ def resolve_topics(path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: 
         candidates = [t for t in topics if t.msgtype == JOINT_STATE and t.count > 0]
         if len(candidates) != 1:
             shown = candidates or topics
-            raise log_error(
-                path,
-                f"found {len(candidates)} sensor_msgs/JointState topics (topics: "
+            cls = NoWheelSourceError if not candidates else LogFormatError
+            raise cls(
+                f"{path}: found {len(candidates)} sensor_msgs/JointState topics (topics: "
                 f"{topic_listing(shown)}); set robot file key wheels.joint_states_topic to the "
                 "JointState topic with the wheel joints",
             )
