@@ -14,10 +14,17 @@ class ExitCode(IntEnum):
     """Process exit codes of the ``calib`` command (documented in the README)."""
 
     OK = 0
+    """Success."""
     INTERNAL = 1
+    """A bug: one ``calib: internal error: ...`` line."""
     USAGE = 2
+    """A usage error: unknown command or option, a value out of range, a malformed value."""
     INVALID_INPUT = 3
+    """Unreadable or invalid input, or an output that cannot be written."""
     NOT_CONVERGED = 4
+    """Not converged, not enough data, or refused by a check (validate: worse)."""
+    DRIFT = 5
+    """Drift beyond its bound (reserved for the fleet commands; no command exits 5 yet)."""
 
 
 class CalibError(Exception):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -20,14 +20,17 @@ from calib.methods import (
     run_methods,
     supported_methods,
 )
-from calib.robot_config import resolve_robot
+from calib.robot_config import GeometrySource, RobotOptions, resolve
 from calib.sources import NoHeadingSourceError, absolute_measurements
 from formats.absolute import AbsoluteSeries
 from formats.gains import GainFile, write_gains
 from formats.robot import Robot
 from formats.run import RunLog
 
-__all__ = ["EstimateJob", "EstimateOutcome", "run_estimate"]
+__all__ = ["JSON_SCHEMA_VERSION", "EstimateJob", "EstimateOutcome", "run_estimate"]
+
+JSON_SCHEMA_VERSION = 1
+"""``schema_version`` of every JSON document the tool prints or saves (an integer)."""
 
 
 @dataclass(frozen=True)
@@ -36,7 +39,9 @@ class EstimateJob:
 
     Attributes:
         log: Log file (the first, with several).
-        robot_file: Robot file for every log, or None to look beside each log.
+        robot: Where the robot description comes from (``--robot``, ``--controller-yaml``,
+            ``--urdf``, topic overrides), the same for every log (a robot file is looked for
+            beside each log when none is given).
         law: Adaptation law override (``mrac``).
         gamma: Integral adaptation gain override (1/rad^2, ``mrac``).
         output: Gain file to write, or None.
@@ -48,11 +53,10 @@ class EstimateJob:
             recommended one is written) or ``auto`` (``mrac`` for one run whose heading
             source is the sonars, else ``lsq``).
         more_logs: Further logs of the same robot, pooled into one estimate (``lsq``).
-        heading: Heading reference topic overriding the robot file's ``heading.topic``.
     """
 
     log: Path
-    robot_file: Path | None = None
+    robot: RobotOptions = field(default_factory=RobotOptions)
     law: str | None = None
     gamma: float | None = None
     output: Path | None = None
@@ -62,7 +66,6 @@ class EstimateJob:
     strict: bool = False
     method: str = "auto"
     more_logs: tuple[Path, ...] = ()
-    heading: str | None = None
 
     @property
     def logs(self) -> tuple[Path, ...]:
@@ -93,6 +96,10 @@ class EstimateOutcome:
             ignored columns, unchecked chunks), each naming the file.
         sources: ``(file name, sha256)`` of every log.
         compared: Whether several methods were asked for (``all``).
+        geometry_source: Where the nominal geometry came from (of the first log; see
+            :data:`calib.robot_config.GEOMETRY_SOURCES`).
+        robot_warnings: What resolving the robot description said (for example that the
+            geometry is the built-in defaults), once each.
     """
 
     results: tuple[MethodResult, ...]
@@ -107,6 +114,8 @@ class EstimateOutcome:
     read_warnings: tuple[str, ...] = ()
     sources: tuple[tuple[str, str], ...] = ()
     compared: bool = False
+    geometry_source: GeometrySource = "defaults"
+    robot_warnings: tuple[str, ...] = ()
 
     @property
     def estimate(self) -> Estimate | None:
@@ -122,6 +131,7 @@ class EstimateOutcome:
         """JSON-ready summary of one method's result (numbers NaN become null)."""
         e = r.mrac
         return {
+            "schema_version": JSON_SCHEMA_VERSION,
             "c_left": r.c_left,
             "c_right": _num(r.c_right),
             "ratio": _num(r.ratio),
@@ -129,7 +139,7 @@ class EstimateOutcome:
             "converged": r.converged,
             "reason": r.reason,
             "failed_test": r.failed_test,
-            "warnings": [*self.read_warnings, *r.warnings],
+            "warnings": [*self.robot_warnings, *self.read_warnings, *r.warnings],
             "ci95": [_num(r.ci95[0]), _num(r.ci95[1])],
             "sigma": _num(r.sigma),
             "crlb": _num(r.crlb),
@@ -161,21 +171,32 @@ class EstimateOutcome:
             "source": {"file": self.source_file, "sha256": self.sha256},
             "sources": [{"file": f, "sha256": h} for f, h in self.sources],
             "messages": dict(self.messages),
+            **self._provenance(),
+        }
+
+    def _provenance(self) -> dict[str, Any]:
+        return {
             "robot_file": str(self.robot_path) if self.robot_path else None,
+            "geometry_source": self.geometry_source,
             "heading_topic": self.robot.heading.topic,
             "output": str(self.written) if self.written else None,
         }
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready summary: the chosen method's, or with ``all`` the comparison."""
+        """JSON-ready summary: the chosen method's, or with ``all`` the comparison.
+
+        The comparison names its methods (``methods``); each method's own summary is
+        :meth:`method_summary`.
+        """
         if not self.compared and self.chosen is not None:
             return self.method_summary(self.chosen)
         return {
+            "schema_version": JSON_SCHEMA_VERSION,
             "recommended": self.chosen.method if self.chosen is not None else None,
             "why": self.why,
-            "methods": [self.method_summary(r) for r in self.results],
-            "heading_topic": self.robot.heading.topic,
-            "output": str(self.written) if self.written else None,
+            "methods": [r.method for r in self.results],
+            "converged": self.converged,
+            **self._provenance(),
         }
 
 
@@ -269,7 +290,8 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
             f"{len(job.logs)} logs: only --method lsq pools several logs into one estimate "
             f"(--method {job.method} estimates one); use --method lsq"
         )
-    resolved = [resolve_robot(log, job.robot_file, heading=job.heading) for log in job.logs]
+    described = [resolve(log, job.robot) for log in job.logs]
+    resolved = [(d.robot, d.path) for d in described]
     _check_output(job, [path for _, path in resolved])
     robot, robot_path = resolved[0]
     for log, (other, _) in zip(job.more_logs, resolved[1:], strict=True):
@@ -360,6 +382,8 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
         read_warnings=read_notes,
         sources=sources,
         compared=job.method == "all",
+        geometry_source=described[0].geometry_source,
+        robot_warnings=tuple(dict.fromkeys(w for d in described for w in d.warnings)),
     )
 
 

@@ -50,15 +50,16 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from calib.errors import CalibError
+from calib.job import JSON_SCHEMA_VERSION
 from calib.loading import load_run
-from calib.robot_config import resolve_robot
+from calib.robot_config import GeometrySource, RobotOptions, resolve
 from calib.sources import absolute_measurements
 from formats.absolute import AbsoluteSeries
 from formats.gains import GainFile, method_name, read_gains
@@ -355,8 +356,9 @@ class ValidationJob:
     Attributes:
         gains: Gain file to check.
         log: Held-out log of the same robot.
-        robot_file: Robot file, or None to look beside the log.
-        heading: Heading reference topic overriding the robot file's ``heading.topic``.
+        robot: Where the robot description comes from (``--robot``, ``--controller-yaml``,
+            ``--urdf``, topic overrides; a robot file is looked for beside the log when none
+            is given).
         progress: Called with (messages read, total) while reading a ROS or MCAP log.
         checks: Run the plausibility checks before validating.
         strict: Refuse a truncated or damaged log.
@@ -364,8 +366,7 @@ class ValidationJob:
 
     gains: Path
     log: Path
-    robot_file: Path | None = None
-    heading: str | None = None
+    robot: RobotOptions = field(default_factory=RobotOptions)
     progress: Callable[[int, int], None] | None = None
     checks: bool = True
     strict: bool = False
@@ -383,6 +384,10 @@ class ValidationOutcome:
         source_file: Held-out log's file name.
         sha256: Its SHA-256.
         warnings: Remarks (importer notes, a gain file from this very log, another geometry).
+        geometry_source: Where the nominal geometry came from (see
+            :data:`calib.robot_config.GEOMETRY_SOURCES`).
+        robot_warnings: What resolving the robot description said (for example that the
+            geometry is the built-in defaults).
     """
 
     validation: Validation
@@ -392,6 +397,8 @@ class ValidationOutcome:
     source_file: str
     sha256: str
     warnings: tuple[str, ...] = ()
+    geometry_source: GeometrySource = "defaults"
+    robot_warnings: tuple[str, ...] = ()
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (an unbounded factor interval end is null)."""
@@ -401,6 +408,7 @@ class ValidationOutcome:
 
         v = self.validation
         return {
+            "schema_version": JSON_SCHEMA_VERSION,
             "method": method_name(self.gains.method),
             "ratio": v.ratio,
             "wheelbase": v.wheelbase,
@@ -429,8 +437,9 @@ class ValidationOutcome:
             ],
             "noise": dict(v.noise),
             "robot_file": str(self.robot_path) if self.robot_path else None,
+            "geometry_source": self.geometry_source,
             "heading_topic": self.robot.heading.topic,
-            "warnings": list(self.warnings),
+            "warnings": [*self.robot_warnings, *self.warnings],
         }
 
 
@@ -443,7 +452,8 @@ def run_validation(job: ValidationJob) -> ValidationOutcome:
         CalibError: No or too few absolute measurements in the log.
     """
     gains = read_gains(job.gains)
-    robot, robot_path = resolve_robot(job.log, job.robot_file, heading=job.heading)
+    resolved = resolve(job.log, job.robot)
+    robot = resolved.robot
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         run = load_run(job.log, robot, job.progress, checks=job.checks, strict=job.strict)
@@ -463,5 +473,13 @@ def run_validation(job: ValidationJob) -> ValidationOutcome:
                 f"has {value}; the ratio is relative to the nominal geometry"
             )
     return ValidationOutcome(
-        validate(gains, run, robot), gains, robot, robot_path, job.log.name, sha, tuple(notes)
+        validate(gains, run, robot),
+        gains,
+        robot,
+        resolved.path,
+        job.log.name,
+        sha,
+        tuple(notes),
+        resolved.geometry_source,
+        resolved.warnings,
     )

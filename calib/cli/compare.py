@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated
@@ -13,34 +12,37 @@ import typer
 
 from calib.cli.common import (
     GammaOpt,
-    HeadingOpt,
     LogArg,
     NoChecks,
     Quiet,
-    RobotOpt,
     Strict,
     VariantOpt,
     Verbose,
+    echo_json,
     log_command,
+    resolve_for,
     save_figure,
+    variants_from,
+    with_robot_options,
 )
 from calib.comparing import compare_variants, inner_loop_comparison
 from calib.loading import load_run
-from calib.robot_config import resolve_robot
-from calib.variants import Variant, grid, parse_variant
+from calib.robot_config import RobotOptions
 
 __all__ = ["compare"]
 
 DEFAULT_VARIANTS = ("cross-coupling:adapt=off", "robot-file")
 
 
+@with_robot_options
 def compare(
     log: LogArg,
-    robot: RobotOpt = None,
-    heading: HeadingOpt = None,
+    robot: RobotOptions,
     variant: VariantOpt = None,
     gamma: GammaOpt = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON lines.")] = False,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print JSON Lines (kind 'variant', then 'inner_loop').")
+    ] = False,
     as_csv: Annotated[bool, typer.Option("--csv", help="Print CSV.")] = False,
     plot: Annotated[
         Path | None, typer.Option(help="Write gain and orientation plots to this PNG.")
@@ -57,14 +59,10 @@ def compare(
     """Compare adaptation variants (default: cross-coupling alone vs the robot file's law)."""
     if inner_loop and as_csv:
         raise typer.BadParameter("--inner-loop output is not tabular; use --json or the table")
+    variants = variants_from(variant, gamma, DEFAULT_VARIANTS)
     with log_command(log, quiet, verbose, "compare") as progress:
-        specs = list(variant or [])
-        variants: list[Variant] = [parse_variant(s) for s in specs]
-        if gamma is not None:
-            variants += grid("gamma", gamma)
-        if not variants:
-            variants = [parse_variant(s) for s in DEFAULT_VARIANTS]
-        description, _ = resolve_robot(log, robot, heading=heading)
+        resolved = resolve_for(log, robot)
+        description = resolved.robot
         run = load_run(log, description, progress, checks=not no_checks, strict=strict)
         replays, rows = compare_variants(run, description, variants)
         if plot is not None:
@@ -73,9 +71,10 @@ def compare(
             save_figure(comparison_figure(replays), plot)
         inner = inner_loop_comparison(run, description) if inner_loop else None
     table = [r.as_dict() for r in rows]
+    source = {"geometry_source": resolved.geometry_source}
     if as_json:
         for row in table:
-            typer.echo(json.dumps(row))
+            echo_json(row | source, kind="variant")
     elif as_csv:
         buffer = io.StringIO()
         writer = csv.DictWriter(buffer, fieldnames=list(table[0]))
@@ -91,7 +90,7 @@ def compare(
             "inner_loop": [asdict(r) for r in runs],
         }
         if as_json:
-            typer.echo(json.dumps(doc))
+            echo_json(doc | source, kind="inner_loop")
         else:
             for side, w in (("left", fit.left), ("right", fit.right)):
                 typer.echo(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from enum import StrEnum
 from pathlib import Path
@@ -11,17 +10,18 @@ from typing import Annotated
 import typer
 
 from calib.cli.common import (
-    HeadingOpt,
     NoChecks,
     Quiet,
-    RobotOpt,
     Strict,
     Verbose,
+    echo_json,
     log_command,
+    with_robot_options,
 )
 from calib.errors import NotConvergedError
 from calib.job import EstimateJob, EstimateOutcome, run_estimate
 from calib.methods import MethodResult
+from calib.robot_config import RobotOptions
 from replay.mrac import AdaptationLaw
 
 __all__ = ["Method", "estimate"]
@@ -42,6 +42,7 @@ def _positive(value: float | None) -> float | None:
     return value
 
 
+@with_robot_options
 def estimate(
     logs: Annotated[
         list[Path],
@@ -51,7 +52,7 @@ def estimate(
             show_default=False,
         ),
     ],
-    robot: RobotOpt = None,
+    robot: RobotOptions,
     method: Annotated[
         Method,
         typer.Option(
@@ -60,7 +61,6 @@ def estimate(
             "(a table of every method the log supports; -o writes the recommended one)."
         ),
     ] = Method.AUTO,
-    heading: HeadingOpt = None,
     adaptation: Annotated[
         AdaptationLaw | None, typer.Option(help="Adaptation law (default: the robot file's).")
     ] = None,
@@ -72,7 +72,12 @@ def estimate(
         Path | None, typer.Option("--output", "-o", help="Write the gain file (YAML) here.")
     ] = None,
     as_json: Annotated[
-        bool, typer.Option("--json", help="Print one JSON object instead of text.")
+        bool,
+        typer.Option(
+            "--json",
+            help="Print one JSON object instead of text (--method all: JSON Lines, one "
+            "'method' line per method and a 'summary' line).",
+        ),
     ] = False,
     force: Annotated[
         bool, typer.Option(help="Write the gain file even when the estimate did not converge.")
@@ -98,7 +103,7 @@ def estimate(
         job = run_estimate(
             EstimateJob(
                 log=log,
-                robot_file=robot,
+                robot=robot,
                 law=adaptation.value if adaptation is not None else None,
                 gamma=gamma,
                 output=output,
@@ -108,11 +113,16 @@ def estimate(
                 strict=strict,
                 method=method.value,
                 more_logs=tuple(logs[1:]),
-                heading=heading,
             )
         )
-    if as_json:
-        typer.echo(json.dumps(job.summary()))
+    for note in job.robot_warnings:
+        typer.echo(f"calib: warning: {note}", err=True)
+    if as_json and job.compared:
+        for r in job.results:
+            echo_json(job.method_summary(r), kind="method")
+        echo_json(job.summary(), kind="summary")
+    elif as_json:
+        echo_json(job.summary())
     else:
         _print_text(job)
     for note in job.read_warnings:

@@ -3,37 +3,83 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from calib.cli.common import HeadingOpt, Quiet, Verbose, reported_errors, timed
-from calib.robot_config import resolve_robot
-from formats.inspect import inspect_log
+from calib.cli.common import (
+    LogArg,
+    Quiet,
+    Verbose,
+    echo_json,
+    reported_errors,
+    resolve_for,
+    timed,
+    with_robot_options,
+)
+from calib.errors import ExitCode
+from calib.robot_config import ResolvedRobot, RobotOptions
+from formats.inspect import LogInspection, inspect_log
 
 __all__ = ["inspect"]
 
 
+@with_robot_options
 def inspect(
-    log: Annotated[Path, typer.Argument(help="Log: CSV, MCAP, ROS 1 bag or ROS 2 bag.")],
-    robot: Annotated[
-        Path | None,
-        typer.Option(help="Robot file (default: <log>.robot.yaml or robot.yaml beside the log)."),
-    ] = None,
-    heading: HeadingOpt = None,
+    log: LogArg,
+    robot: RobotOptions,
+    as_json: Annotated[
+        bool,
+        typer.Option(
+            "--json", help="Print JSON Lines: one 'topic' line per topic, then a 'summary' line."
+        ),
+    ] = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
     """Show the log's format, topics, rates, the topic mapping and warnings."""
     with reported_errors(), timed(verbose, "inspection of " + str(log)):
-        description, robot_path = resolve_robot(log, robot, heading=heading)
-        report = inspect_log(log, description)
+        resolved = resolve_for(log, robot)
+        report = inspect_log(log, resolved.robot)
+    if as_json:
+        _print_json(report, resolved)
+    else:
+        _print_text(report, resolved, quiet)
+    if report.error:
+        typer.echo(f"calib: error: {report.error}", err=True)
+        raise typer.Exit(int(ExitCode.INVALID_INPUT))
+
+
+def _print_json(report: LogInspection, resolved: ResolvedRobot) -> None:
+    for t in report.topics:
+        rate = None if math.isnan(t.rate_hz) else t.rate_hz
+        echo_json(
+            {"name": t.name, "msgtype": t.msgtype, "count": t.count, "rate_hz": rate},
+            kind="topic",
+        )
+    echo_json(
+        {
+            "path": str(report.path),
+            "format": report.fmt,
+            "size_bytes": report.size_bytes,
+            "duration_s": report.duration_s if math.isfinite(report.duration_s) else None,
+            "robot_file": str(resolved.path) if resolved.path else None,
+            "geometry_source": resolved.geometry_source,
+            "mapping": [{"role": r, "topic": t, "why": w} for r, t, w in report.mapping],
+            "messages": dict(report.messages),
+            "warnings": list(report.warnings),
+            "error": report.error or None,
+        },
+        kind="summary",
+    )
+
+
+def _print_text(report: LogInspection, resolved: ResolvedRobot, quiet: bool) -> None:
     typer.echo(
         f"log: {report.path}  ({report.fmt}, {report.size_bytes / 1e6:.2f} MB, "
         f"{report.duration_s:.2f} s)"
     )
-    typer.echo(f"robot: {robot_path or 'defaults (no robot file found)'}")
+    typer.echo(f"robot: {resolved.path or 'defaults (no robot file found)'}")
     typer.echo("topics:")
     for t in report.topics:
         rate = "-" if math.isnan(t.rate_hz) else f"{t.rate_hz:.1f} Hz"
@@ -46,6 +92,3 @@ def inspect(
         typer.echo("imported: " + ", ".join(f"{topic} {n}" for topic, n in report.messages))
     for remark in report.warnings:
         typer.echo(f"warning: {remark}")
-    if report.error:
-        typer.echo(f"calib: error: {report.error}", err=True)
-        raise typer.Exit(3)

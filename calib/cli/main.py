@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import sys
-from typing import Any
+from importlib.metadata import PackageNotFoundError, version
+from typing import Annotated, Any
 
 import typer
 from typer.core import TyperGroup
@@ -19,7 +20,7 @@ from calib.cli import simulate as simulate_cmd
 from calib.cli import validate as validate_cmd
 from calib.errors import ExitCode
 
-__all__ = ["app", "main"]
+__all__ = ["app", "main", "tool_version"]
 
 
 class OneLineErrors(TyperGroup):
@@ -61,14 +62,40 @@ app = typer.Typer(
     cls=OneLineErrors,
     help="Encoder compensation gains for differential-drive robots (cross-coupling + MRAC).",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 
 
+def tool_version() -> str:
+    """The installed diffdrive-calib's version (``unknown`` when it is not installed)."""
+    try:
+        return version("diffdrive-calib")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"calib {tool_version()}")
+        raise typer.Exit(int(ExitCode.OK))
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    show_version: Annotated[
+        bool,
+        typer.Option(
+            "--version",
+            help="Print 'calib VERSION' and exit.",
+            callback=_print_version,
+            is_eager=True,
+        ),
+    ] = False,
+) -> None:
     """Estimate, replay and export encoder compensation gains; simulate calibration runs."""
+    del show_version
 
 
 app.command("compare")(compare_cmd.compare)
@@ -84,4 +111,4 @@ app.command("validate")(validate_cmd.validate)
 
 def main() -> None:
     """Run the ``calib`` command line."""
-    app()
+    app(prog_name="calib")

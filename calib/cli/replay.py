@@ -2,34 +2,34 @@
 
 from __future__ import annotations
 
-import json
 from typing import Annotated
 
 import typer
 
 from calib.cli.common import (
     GammaOpt,
-    HeadingOpt,
     LogArg,
     NoChecks,
     Quiet,
-    RobotOpt,
     Strict,
     Verbose,
+    echo_json,
     log_command,
+    resolve_for,
+    variants_from,
+    with_robot_options,
 )
 from calib.loading import load_run
 from calib.replaying import replay_variants
-from calib.robot_config import resolve_robot
-from calib.variants import Variant, grid, parse_variant
+from calib.robot_config import RobotOptions
 
 __all__ = ["replay"]
 
 
+@with_robot_options
 def replay(
     log: LogArg,
-    robot: RobotOpt = None,
-    heading: HeadingOpt = None,
+    robot: RobotOptions,
     variant: Annotated[
         list[str] | None,
         typer.Option(
@@ -38,20 +38,19 @@ def replay(
         ),
     ] = None,
     gamma: GammaOpt = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON lines.")] = False,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print JSON Lines, one 'variant' line per variant.")
+    ] = False,
     no_checks: NoChecks = False,
     strict: Strict = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
     """Replay adaptation variants over one recorded run (no gain file is written)."""
+    variants = variants_from(variant, gamma, ("robot",))
     with log_command(log, quiet, verbose, "replay") as progress:
-        variants: list[Variant] = [parse_variant(s) for s in variant or []]
-        if gamma is not None:
-            variants += grid("gamma", gamma)
-        if not variants:
-            variants = [Variant("robot")]
-        description, _ = resolve_robot(log, robot, heading=heading)
+        resolved = resolve_for(log, robot)
+        description = resolved.robot
         results = replay_variants(
             load_run(log, description, progress, checks=not no_checks, strict=strict),
             description,
@@ -60,7 +59,7 @@ def replay(
     for r in results:
         s = r.summary()
         if as_json:
-            typer.echo(json.dumps(s))
+            echo_json(s | {"geometry_source": resolved.geometry_source}, kind="variant")
             continue
         ci = s["ci95"] if isinstance(s["ci95"], list) else [None, None]
         verdict = "converged" if s["converged"] else f"not converged: {s['reason']}"

@@ -10,28 +10,31 @@ from typing import Annotated
 import typer
 
 from calib.cli.common import (
-    HeadingOpt,
     LogArg,
     NoChecks,
     Quiet,
-    RobotOpt,
     Strict,
     Verbose,
+    echo_json,
     log_command,
+    resolve_for,
     save_figure,
+    with_robot_options,
 )
 from calib.loading import load_run
 from calib.report import build_report
-from calib.robot_config import resolve_robot
+from calib.robot_config import RobotOptions
 from formats.atomic import atomic_write, output_folder
 from formats.gains import read_gains
 
 __all__ = ["report"]
 
 
+@with_robot_options
 def report(
     log: LogArg,
     output: Annotated[Path, typer.Option("--output", "-o", help="PDF file to write.")],
+    robot: RobotOptions,
     gains: Annotated[
         Path | None, typer.Option(help="Gain file for the calibrated path (default: estimate).")
     ] = None,
@@ -39,8 +42,9 @@ def report(
         Path | None,
         typer.Option(help="Also write each page as PNG into this folder (created if missing)."),
     ] = None,
-    robot: RobotOpt = None,
-    heading: HeadingOpt = None,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print one JSON object (what was written).")
+    ] = False,
     no_checks: NoChecks = False,
     strict: Strict = False,
     quiet: Quiet = False,
@@ -48,7 +52,8 @@ def report(
 ) -> None:
     """Write a multi-page PDF report (and PNGs) of a calibration run."""
     with log_command(log, quiet, verbose, "report") as progress:
-        description, _ = resolve_robot(log, robot, heading=heading)
+        resolved = resolve_for(log, robot)
+        description = resolved.robot
         run = load_run(log, description, progress, checks=not no_checks, strict=strict)
         built = build_report(run, description, read_gains(gains) if gains else None)
         from matplotlib.backends.backend_pdf import PdfPages  # noqa: PLC0415
@@ -77,5 +82,15 @@ def report(
                     with contextlib.suppress(OSError):
                         path.unlink()
                 raise
-    if not quiet:
+    if as_json:
+        echo_json(
+            {
+                "output": str(output),
+                "pages": [name for name, _ in built.pages],
+                "png": [str(p) for p in pngs],
+                "robot_file": str(resolved.path) if resolved.path else None,
+                "geometry_source": resolved.geometry_source,
+            }
+        )
+    elif not quiet:
         typer.echo(f"report written to {output} ({len(built.pages)} pages)")

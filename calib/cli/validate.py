@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from calib.cli.common import HeadingOpt, NoChecks, Quiet, RobotOpt, Strict, Verbose, log_command
+from calib.cli.common import (
+    NoChecks,
+    Quiet,
+    Strict,
+    Verbose,
+    echo_json,
+    log_command,
+    with_robot_options,
+)
 from calib.errors import ExitCode
+from calib.robot_config import RobotOptions
 from calib.validation import Comparison, ValidationJob, ValidationOutcome, run_validation
 from formats.gains import method_name
 
@@ -23,14 +31,14 @@ _NAMES = {
 }
 
 
+@with_robot_options
 def validate(
     gains: Annotated[Path, typer.Argument(help="Gain file written by calib estimate -o.")],
     log: Annotated[
         Path,
         typer.Argument(help="Held-out log of the same robot (not the one the gains came from)."),
     ],
-    robot: RobotOpt = None,
-    heading: HeadingOpt = None,
+    robot: RobotOptions,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print one JSON object instead of text.")
     ] = False,
@@ -45,15 +53,16 @@ def validate(
             ValidationJob(
                 gains=gains,
                 log=log,
-                robot_file=robot,
-                heading=heading,
+                robot=robot,
                 progress=progress,
                 checks=not no_checks,
                 strict=strict,
             )
         )
+    for note in done.robot_warnings:
+        typer.echo(f"calib: warning: {note}", err=True)
     if as_json:
-        typer.echo(json.dumps(done.summary()))
+        echo_json(done.summary())
     else:
         _print_text(done)
     for note in done.warnings:

@@ -24,6 +24,11 @@ def _json(args):
     return result, json.loads(result.stdout) if result.stdout.startswith("{") else None
 
 
+def _json_lines(args):
+    result = runner.invoke(app, args)
+    return result, [json.loads(line) for line in result.stdout.splitlines()]
+
+
 def test_mrac_stays_the_default_and_reports_its_bound(wall_log):
     result, doc = _json(["estimate", str(wall_log), "--json"])
     assert result.exit_code == ExitCode.OK, result.output
@@ -77,11 +82,15 @@ def test_all_tables_every_method_and_writes_the_recommended(wall_log, tmp_path):
     assert [line.split()[0] for line in lines[header + 1 : header + 3]] == ["mrac", "lsq"]
     assert "recommended: lsq (lsq has the smallest sigma" in result.stdout
     assert read_gains(out).method == "lsq"
-    result, doc = _json(["estimate", str(wall_log), "--method", "all", "--json"])
+    result, lines = _json_lines(["estimate", str(wall_log), "--method", "all", "--json"])
     assert result.exit_code == ExitCode.OK
+    *methods, doc = lines
+    assert doc["kind"] == "summary"
     assert doc["recommended"] == "lsq"
-    assert [m["method"] for m in doc["methods"]] == ["mrac", "lsq"]
-    mrac, lsq = doc["methods"]
+    assert doc["methods"] == ["mrac", "lsq"]
+    assert [m["kind"] for m in methods] == ["method", "method"]
+    assert [m["method"] for m in methods] == ["mrac", "lsq"]
+    mrac, lsq = methods
     assert lsq["sigma"] < mrac["sigma"]
     assert mrac["crlb"] == lsq["crlb"]
 
@@ -94,8 +103,10 @@ def test_not_converged_lsq_exits_4_with_its_failed_test(short_log, tmp_path):
     assert doc["failed_test"] in {"measurements", "distance"}
     assert result.stderr.startswith(f"calib: not converged: {short_log}: ")
     assert not out.exists()
-    result, doc = _json(["estimate", str(short_log), "--method", "all", "--json"])
+    result, lines = _json_lines(["estimate", str(short_log), "--method", "all", "--json"])
     assert result.exit_code == ExitCode.NOT_CONVERGED
+    doc = lines[-1]
+    assert doc["kind"] == "summary"
     assert doc["recommended"] is None
 
 
