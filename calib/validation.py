@@ -415,7 +415,7 @@ class ValidationOutcome:
             "wheelbase_estimated": v.wheelbase_estimated,
             "gains_source": self.gains.source_file,
             "source": {"file": self.source_file, "sha256": self.sha256},
-            "kind": v.kind,
+            "measurement_kind": v.kind,
             "sensor": v.sensor,
             "n_measurements": v.n_measurements,
             "span_m": v.span_m,

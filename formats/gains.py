@@ -2,6 +2,7 @@
 
 Layout::
 
+    schema_version: 1         # layout version (files without it are version 1)
     encoder_compensation: {c_left: 1.0, c_right: 1.00401}
     ratio: 1.00401            # implied d_right / d_left
     method: mrac              # mrac or lsq (older files: mrac-replay-<law>)
@@ -30,7 +31,17 @@ from typing import Any
 from formats.atomic import atomic_write
 from formats.errors import GainFileError
 
-__all__ = ["GainFile", "gains_text", "method_name", "read_gains", "write_gains"]
+__all__ = [
+    "GAINS_SCHEMA_VERSION",
+    "GainFile",
+    "gains_text",
+    "method_name",
+    "read_gains",
+    "write_gains",
+]
+
+GAINS_SCHEMA_VERSION = 1
+"""``schema_version`` of the gain files this version writes and the newest it reads."""
 
 
 def method_name(method: str) -> str:
@@ -101,6 +112,7 @@ def gains_text(gains: GainFile) -> str:
     from ruamel.yaml import YAML  # noqa: PLC0415
 
     doc: dict[str, Any] = {
+        "schema_version": GAINS_SCHEMA_VERSION,
         "encoder_compensation": {"c_left": gains.c_left, "c_right": gains.c_right},
         "ratio": gains.ratio,
         "method": gains.method,
@@ -153,12 +165,26 @@ def _get(doc: dict[str, Any], key: str, kind: type, path: Path) -> Any:
     return value
 
 
+def _check_schema(doc: dict[str, Any], path: Path) -> None:
+    version = doc.get("schema_version", 1)
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise GainFileError(f"{path}: schema_version must be a whole number >= 1, got {version!r}")
+    if version > GAINS_SCHEMA_VERSION:
+        raise GainFileError(
+            f"{path}: gain file schema_version {version} is newer than this diffdrive-calib "
+            f"reads ({GAINS_SCHEMA_VERSION}); upgrade diffdrive-calib"
+        )
+
+
 def read_gains(path: Path) -> GainFile:
     """Read and validate a gain file.
 
+    A file without ``schema_version`` is version 1 (written before the key existed).
+
     Raises:
         GainFileError: Unreadable, not YAML, a key missing or of the wrong type, gains not
-            positive, or ``ratio`` inconsistent with the gains.
+            positive, ``ratio`` inconsistent with the gains, or a ``schema_version`` newer
+            than this version reads.
     """
     from ruamel.yaml import YAML  # noqa: PLC0415
     from ruamel.yaml.error import YAMLError  # noqa: PLC0415
@@ -169,6 +195,7 @@ def read_gains(path: Path) -> GainFile:
         raise GainFileError(f"{path}: cannot read gain file ({err})") from err
     if not isinstance(doc, dict):
         raise GainFileError(f"{path}: not a gain file (expected a mapping)")
+    _check_schema(doc, path)
     comp = _get(doc, "encoder_compensation", dict, path)
     c_left = _get(comp, "c_left", float, path)
     c_right = _get(comp, "c_right", float, path)

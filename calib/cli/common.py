@@ -17,7 +17,7 @@ import typer
 
 from calib.errors import EXPECTED_ERRORS, CalibError, ExitCode
 from calib.job import JSON_SCHEMA_VERSION
-from calib.robot_config import ResolvedRobot, RobotOptions, resolve
+from calib.robot_config import HeadingTopicError, ResolvedRobot, RobotOptions, resolve
 from calib.variants import Variant, grid, parse_variant
 from formats.atomic import atomic_write
 
@@ -127,6 +127,9 @@ def robot_options(
         urdf: ``--urdf``.
         **topics: The topic flags by parameter name (``heading``, ``wheels_topic``, ...);
             None for a flag not given.
+
+    Raises:
+        HeadingTopicError: An empty topic name (a usage error), named by its flag.
     """
     roles = {name: role for name, role, _ in ROBOT_FLAGS if role is not None}
     unknown = set(topics) - set(roles)
@@ -137,6 +140,10 @@ def robot_options(
         for name, _, _ in ROBOT_FLAGS
         if (topic := topics.get(name)) is not None
     )
+    for name, topic in topics.items():
+        if topic is not None and not topic.strip():
+            flag = "--heading" if name == "heading" else f"--{name.replace('_', '-')}"
+            raise HeadingTopicError(f"{flag}: the topic name is empty")
     return RobotOptions(
         robot_file=robot_file, controller_yaml=controller_yaml, urdf=urdf, topics=pairs
     )
@@ -166,7 +173,9 @@ def with_robot_options(command: Callable[..., None]) -> Callable[..., None]:
     @functools.wraps(command)
     def wrapper(**kwargs: Any) -> None:
         values = {name: kwargs.pop(name) for name, _, _ in ROBOT_FLAGS}
-        command(robot=robot_options(**values), **kwargs)
+        with reported_errors():
+            options = robot_options(**values)
+        command(robot=options, **kwargs)
 
     wrapper.__signature__ = signature.replace(parameters=params)  # type: ignore[attr-defined]
     return wrapper

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from enum import StrEnum
 from pathlib import Path
@@ -11,7 +10,7 @@ from typing import Annotated, Any
 
 import typer
 
-from calib.cli.common import Quiet, Verbose, reported_errors, reported_warnings, timed
+from calib.cli.common import Quiet, Verbose, echo_json, reported_errors, reported_warnings, timed
 from calib.plans import plan as run_plan
 from formats.robot import load_robot
 
@@ -106,7 +105,9 @@ def plan(
             speed=speed,
         )
     if as_json:
-        typer.echo(json.dumps(_plain(result)))
+        doc = _plain(result)
+        doc["measurement_kind"] = doc.pop("kind")  # ``kind`` names a JSON line's row kind
+        echo_json(doc)
         return
     typer.echo(
         f"source: {result.source} ({result.kind} series), heading noise {noise:g} rad, "

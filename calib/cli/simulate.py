@@ -9,8 +9,8 @@ from typing import Annotated
 
 import typer
 
-from calib.cli.common import Quiet, Verbose, reported_errors, save_figure, timed
-from calib.simulation import simulate_scenario, write_simulated_log
+from calib.cli.common import Quiet, Verbose, echo_json, reported_errors, save_figure, timed
+from calib.simulation import SimulationReport, simulate_scenario, write_simulated_log
 from formats.robot import load_robot
 from replay.scenarios import Scenario
 from replay.sensors import ImuConfig, LaserConfig, PoseReferenceConfig
@@ -128,6 +128,12 @@ def simulate(
             help="Add an external pose reference at 20 Hz (noise 5 mm on x and y, 5 mrad on yaw).",
         ),
     ] = False,
+    as_json: Annotated[
+        bool,
+        typer.Option(
+            "--json", help="Print JSON Lines: one 'run' line per run, then a 'summary' line."
+        ),
+    ] = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
 ) -> None:
@@ -171,6 +177,9 @@ def simulate(
             if output is not None
             else None
         )
+    if as_json:
+        _print_json(report, scenario, plot, written)
+        return
     if not quiet:
         typer.echo(f"scenario {scenario.value}: d^R/d^L = {ratio:g}, seed {seed}")
     for s in report.summaries if not quiet else ():
@@ -189,3 +198,37 @@ def simulate(
         typer.echo(
             f"  log written to {log_path}" + (f", robot file {robot_path}" if robot_path else "")
         )
+
+
+def _print_json(
+    report: SimulationReport,
+    scenario: Scenario,
+    plot: Path | None,
+    written: tuple[Path, Path | None] | None,
+) -> None:
+    for s in report.summaries:
+        x, y, th = s.final_pose
+        echo_json(
+            {
+                "label": s.label,
+                "distance_m": s.distance,
+                "final_pose": {"x_m": x, "y_m": y, "theta_rad": th},
+                "final_gain": s.final_gain,
+                "max_orientation_error_rad": s.max_orientation_error,
+                "final_contour_error_m": s.final_contour_error,
+                "n_adaptation_steps": s.n_adaptation_steps,
+            },
+            kind="run",
+        )
+    log_path, robot_path = written if written is not None else (None, None)
+    echo_json(
+        {
+            "scenario": scenario.value,
+            "ratio": report.ratio,
+            "seed": report.seed,
+            "figure": str(plot) if plot is not None else None,
+            "log": str(log_path) if log_path is not None else None,
+            "robot_file": str(robot_path) if robot_path is not None else None,
+        },
+        kind="summary",
+    )

@@ -297,7 +297,7 @@ def _validate(gains, log, *args, code=ExitCode.OK):
 
 def test_laser_gains_improve_a_held_out_laser_run(laser_gains, laser_held_out):
     doc, _ = _validate(laser_gains, laser_held_out)
-    assert doc["kind"] == "wall"
+    assert doc["measurement_kind"] == "wall"
     assert doc["sensor"] == "laser"
     assert doc["improvement"] > 5
     assert doc["improvement_ci95"][0] > 5
@@ -344,7 +344,7 @@ def test_pose_gains_with_positions_improve_the_final_position(pose, pose_held_ou
     gains = logs / "pose-position-gains.yaml"
     assert run("estimate", pose, "--robot", robot, "-o", gains).exit_code == ExitCode.OK
     doc, _ = _validate(gains, pose_held_out, "--robot", robot)
-    assert doc["kind"] == "pose"
+    assert doc["measurement_kind"] == "pose"
     quantities = {c["quantity"]: c for c in doc["comparisons"]}
     assert set(quantities) == {"final_heading", "final_position"}
     assert quantities["final_heading"]["factor"] > 5
@@ -353,7 +353,7 @@ def test_pose_gains_with_positions_improve_the_final_position(pose, pose_held_ou
 
 def test_laser_gains_improve_a_held_out_imu_run(laser_gains, imu_biased):
     doc, _ = _validate(laser_gains, imu_biased)
-    assert doc["kind"] == "gyro"
+    assert doc["measurement_kind"] == "gyro"
     assert doc["improvement"] > 5
 
 
@@ -365,7 +365,7 @@ def test_the_true_calibration_is_never_worse_on_a_gyro_run(laser_gains, logs):
     truth = logs / "true-0.9998.yaml"
     write_gains(truth, replace(read_gains(laser_gains), c_right=0.9998, ci95=(0.99979, 0.99981)))
     doc, _ = _validate(truth, log)
-    assert doc["kind"] == "gyro"
+    assert doc["measurement_kind"] == "gyro"
     heading = doc["comparisons"][0]
     assert abs(heading["calibrated"]) < 3 * heading["sigma"]  # the truth leaves only noise
     assert doc["worse"] is False

@@ -86,7 +86,7 @@ def test_calibrated_gains_improve_a_held_out_run(gains, held_out):
     done = runner.invoke(app, ["validate", str(gains), str(log), "--json"])
     assert done.exit_code == ExitCode.OK, done.output
     doc = json.loads(done.stdout)
-    assert doc["kind"] == "wall"
+    assert doc["measurement_kind"] == "wall"
     assert doc["worse"] is False
     assert doc["improvement"] > 5
     assert doc["improvement_ci95"][0] > 5

@@ -114,3 +114,44 @@ def test_invalid_recorded_gains(tmp_path, value, expected):
     path.write_text(path.read_text() + f"recorded_gains: {value}\n")
     with pytest.raises(GainFileError, match=expected):
         read_gains(path)
+
+
+def _doc(path):
+    return YAML(typ="safe", pure=True).load(path.read_text())
+
+
+def _rewrite(path, doc):
+    from io import StringIO
+
+    buffer = StringIO()
+    YAML(typ="safe", pure=True).dump(doc, buffer)
+    path.write_text(buffer.getvalue())
+
+
+def test_written_files_carry_schema_version_1(tmp_path):
+    path = tmp_path / "gains.yaml"
+    write_gains(path, GAINS)
+    assert _doc(path)["schema_version"] == 1
+
+
+def test_a_file_without_schema_version_is_version_1(tmp_path):
+    path = tmp_path / "gains.yaml"
+    write_gains(path, GAINS)
+    doc = _doc(path)
+    del doc["schema_version"]
+    _rewrite(path, doc)
+    assert read_gains(path) == GAINS
+
+
+@pytest.mark.parametrize(
+    ("version", "message"),
+    [(2, "schema_version 2 is newer"), (0, "schema_version must be"), ("1", "must be")],
+)
+def test_a_newer_or_malformed_schema_version_is_refused(tmp_path, version, message):
+    path = tmp_path / "gains.yaml"
+    write_gains(path, GAINS)
+    doc = _doc(path)
+    doc["schema_version"] = version
+    _rewrite(path, doc)
+    with pytest.raises(GainFileError, match=message):
+        read_gains(path)
