@@ -21,7 +21,7 @@ from calib.identify import (
     identify_drives,
     inner_loop_runs,
 )
-from calib.job import EstimateJob, EstimateOutcome, run_estimate
+from calib.job import JSON_SCHEMA_VERSION, EstimateJob, EstimateOutcome, run_estimate
 from calib.lsq import LsqEstimate, estimate_lsq, wall_run_data
 from calib.lsq_model import RunData, RunDataError, run_data
 from calib.lsq_runs import (
@@ -73,6 +73,7 @@ __version__ = "0.1.0"
 __all__ = [
     "BIAS_REFUSED",
     "EXPECTED_ERRORS",
+    "JSON_SCHEMA_VERSION",
     "RATIO_REFUSED",
     "SCALE_POOR",
     "SCALE_REFUSED",

@@ -7,6 +7,8 @@ import re
 from functools import cache
 from pathlib import Path
 
+from calib.errors import ExitCode
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 CATALOGUE_TESTS = ROOT / "tests" / "calib" / "test_cli_catalogue.py"
@@ -79,7 +81,8 @@ def test_at_least_40_rows_each_with_a_behaviour():
 
 def test_every_exit_code_is_a_documented_one():
     codes = _documented_exit_codes()
-    assert codes == {0, 1, 2, 3, 4}  # the README's Exit codes table, read above
+    assert codes == {0, 1, 2, 3, 4, 5}  # the README's Exit codes table, read above
+    assert codes == {int(code) for code in ExitCode}
     for row in _rows():
         assert row[2].isdigit(), row
         assert int(row[2]) in codes, row
