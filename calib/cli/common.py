@@ -1,10 +1,9 @@
-"""Pieces every command shares: error mapping, robot options, JSON and atomic figure saving."""
+"""Pieces every command shares: error mapping, variants, JSON and atomic figure saving."""
 
 from __future__ import annotations
 
-import functools
-import inspect
 import json
+import math
 import sys
 import time
 import warnings
@@ -17,7 +16,6 @@ import typer
 
 from calib.errors import EXPECTED_ERRORS, CalibError, ExitCode
 from calib.job import JSON_SCHEMA_VERSION
-from calib.robot_config import HeadingTopicError, ResolvedRobot, RobotOptions, resolve
 from calib.variants import Variant, grid, parse_variant
 from formats.atomic import atomic_write
 
@@ -26,13 +24,10 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PROGRESS_MIN_BYTES",
-    "ROBOT_FLAGS",
     "GammaOpt",
-    "HeadingOpt",
     "LogArg",
     "NoChecks",
     "Quiet",
-    "RobotOpt",
     "Strict",
     "VariantOpt",
     "Verbose",
@@ -41,152 +36,13 @@ __all__ = [
     "progress_bar",
     "reported_errors",
     "reported_warnings",
-    "resolve_for",
-    "robot_options",
     "save_figure",
     "timed",
     "variants_from",
-    "with_robot_options",
 ]
 
 
 LogArg = Annotated[Path, typer.Argument(help="Log: CSV, MCAP, ROS 1 bag or ROS 2 bag.")]
-RobotOpt = Annotated[
-    Path | None,
-    typer.Option(
-        "--robot",
-        metavar="FILE",
-        help="Robot file (default: <log>.robot.yaml or robot.yaml beside the log).",
-    ),
-]
-ControllerYamlOpt = Annotated[
-    Path | None,
-    typer.Option(
-        "--controller-yaml",
-        metavar="FILE",
-        help="diff_drive_controller parameters (ROS 2 or ROS 1 YAML): wheel separation, "
-        "radius, multipliers, joint names; the robot file wins over it.",
-    ),
-]
-UrdfOpt = Annotated[
-    Path | None,
-    typer.Option(
-        "--urdf",
-        metavar="FILE",
-        help="URDF of the robot: wheel joints' origins and cylinder radii (below the robot "
-        "file and the controller YAML).",
-    ),
-]
-HeadingOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--heading",
-        metavar="TOPIC",
-        help="Heading reference topic (LaserScan, Imu, PoseStamped or Odometry) for this run, "
-        "overriding the robot file's heading.topic.",
-    ),
-]
-
-
-def _topic_option(flag: str, what: str) -> Any:
-    return Annotated[
-        str | None,
-        typer.Option(flag, metavar="TOPIC", help=f"{what} topic, overriding the robot file's."),
-    ]
-
-
-ROBOT_FLAGS: tuple[tuple[str, str | None, Any], ...] = (
-    ("robot_file", None, RobotOpt),
-    ("controller_yaml", None, ControllerYamlOpt),
-    ("urdf", None, UrdfOpt),
-    ("heading", "heading", HeadingOpt),
-    ("wheels_topic", "wheels", _topic_option("--wheels-topic", "Wheel JointState")),
-    ("sonar_front_topic", "sonar_front", _topic_option("--sonar-front-topic", "Front sonar")),
-    ("sonar_rear_topic", "sonar_rear", _topic_option("--sonar-rear-topic", "Rear sonar")),
-    ("cmd_vel_topic", "cmd_vel", _topic_option("--cmd-vel-topic", "Velocity command")),
-    ("gains_topic", "gains", _topic_option("--gains-topic", "Compensation gains")),
-    ("truth_topic", "ground_truth", _topic_option("--truth-topic", "Ground-truth pose")),
-    ("odom_topic", "odometry", _topic_option("--odom-topic", "Odometry")),
-)
-"""The options of every command that reads a log: ``(parameter, topic role or None, type)``.
-
-The roles are :data:`calib.robot_config.TOPIC_OVERRIDES`'."""
-
-
-def robot_options(
-    robot_file: Path | None = None,
-    controller_yaml: Path | None = None,
-    urdf: Path | None = None,
-    **topics: str | None,
-) -> RobotOptions:
-    """The :class:`RobotOptions` of the command-line values (parameter names of ROBOT_FLAGS).
-
-    Args:
-        robot_file: ``--robot``.
-        controller_yaml: ``--controller-yaml``.
-        urdf: ``--urdf``.
-        **topics: The topic flags by parameter name (``heading``, ``wheels_topic``, ...);
-            None for a flag not given.
-
-    Raises:
-        HeadingTopicError: An empty topic name (a usage error), named by its flag.
-    """
-    roles = {name: role for name, role, _ in ROBOT_FLAGS if role is not None}
-    unknown = set(topics) - set(roles)
-    if unknown:
-        raise TypeError(f"not topic options: {', '.join(sorted(unknown))}")
-    pairs = tuple(
-        (roles[name], topic)
-        for name, _, _ in ROBOT_FLAGS
-        if (topic := topics.get(name)) is not None
-    )
-    for name, topic in topics.items():
-        if topic is not None and not topic.strip():
-            flag = "--heading" if name == "heading" else f"--{name.replace('_', '-')}"
-            raise HeadingTopicError(f"{flag}: the topic name is empty")
-    return RobotOptions(
-        robot_file=robot_file, controller_yaml=controller_yaml, urdf=urdf, topics=pairs
-    )
-
-
-def with_robot_options(command: Callable[..., None]) -> Callable[..., None]:
-    """Give a command the options of :data:`ROBOT_FLAGS` in place of its ``robot`` parameter.
-
-    The command declares ``robot: RobotOptions`` (no default); the command line shows
-    ``--robot FILE``, ``--controller-yaml FILE``, ``--urdf FILE``, ``--heading TOPIC`` and the
-    other topic flags there, and the command receives them as one :class:`RobotOptions`.
-    """
-    signature = inspect.signature(command, eval_str=True)
-    if "robot" not in signature.parameters:
-        raise TypeError(f"{command.__name__} has no 'robot' parameter")
-    flags = [
-        inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None, annotation=kind)
-        for name, _, kind in ROBOT_FLAGS
-    ]
-    params: list[inspect.Parameter] = []
-    for p in signature.parameters.values():
-        if p.name == "robot":
-            params += flags
-        else:
-            params.append(p.replace(kind=inspect.Parameter.KEYWORD_ONLY))
-
-    @functools.wraps(command)
-    def wrapper(**kwargs: Any) -> None:
-        values = {name: kwargs.pop(name) for name, _, _ in ROBOT_FLAGS}
-        with reported_errors():
-            options = robot_options(**values)
-        command(robot=options, **kwargs)
-
-    wrapper.__signature__ = signature.replace(parameters=params)  # type: ignore[attr-defined]
-    return wrapper
-
-
-def resolve_for(log: Path, options: RobotOptions) -> ResolvedRobot:
-    """:func:`calib.robot_config.resolve`, its warnings shown as ``calib: warning:`` lines."""
-    resolved = resolve(log, options)
-    for note in resolved.warnings:
-        typer.echo(f"calib: warning: {note}", err=True)
-    return resolved
 
 
 def variants_from(
@@ -213,12 +69,24 @@ def echo_json(doc: dict[str, Any], kind: str | None = None) -> None:
     """Print one JSON document (one line) with ``schema_version`` (and ``kind``, for a row).
 
     Commands with one result print one object; commands with rows print one line per row,
-    each with its ``kind`` (``variant``, ``method``, ``topic``, ``summary``, ...).
+    each with its ``kind`` (``variant``, ``method``, ``topic``, ``summary``, ...). Numbers
+    that are not finite become null (JSON has no NaN).
     """
     head: dict[str, Any] = {"schema_version": JSON_SCHEMA_VERSION}
     if kind is not None:
         head["kind"] = kind
-    typer.echo(json.dumps(head | doc))
+    typer.echo(json.dumps(_finite(head | doc), allow_nan=False))
+
+
+def _finite(value: Any) -> Any:
+    """``value`` with every NaN or infinite float (at any depth) replaced by None."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
 
 
 VariantOpt = Annotated[

@@ -20,11 +20,10 @@ from calib.cli.common import (
     Verbose,
     echo_json,
     log_command,
-    resolve_for,
     save_figure,
     variants_from,
-    with_robot_options,
 )
+from calib.cli.robot_options import resolve_for, with_robot_options
 from calib.comparing import compare_variants, inner_loop_comparison
 from calib.loading import load_run
 from calib.robot_config import RobotOptions

@@ -16,8 +16,8 @@ from calib.cli.common import (
     Verbose,
     echo_json,
     log_command,
-    with_robot_options,
 )
+from calib.cli.robot_options import with_robot_options
 from calib.errors import NotConvergedError
 from calib.job import EstimateJob, EstimateOutcome, run_estimate
 from calib.methods import MethodResult

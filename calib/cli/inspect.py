@@ -13,10 +13,9 @@ from calib.cli.common import (
     Verbose,
     echo_json,
     reported_errors,
-    resolve_for,
     timed,
-    with_robot_options,
 )
+from calib.cli.robot_options import resolve_for, with_robot_options
 from calib.errors import ExitCode
 from calib.robot_config import ResolvedRobot, RobotOptions
 from formats.inspect import LogInspection, inspect_log

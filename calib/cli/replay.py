@@ -15,10 +15,9 @@ from calib.cli.common import (
     Verbose,
     echo_json,
     log_command,
-    resolve_for,
     variants_from,
-    with_robot_options,
 )
+from calib.cli.robot_options import resolve_for, with_robot_options
 from calib.loading import load_run
 from calib.replaying import replay_variants
 from calib.robot_config import RobotOptions

@@ -17,10 +17,9 @@ from calib.cli.common import (
     Verbose,
     echo_json,
     log_command,
-    resolve_for,
     save_figure,
-    with_robot_options,
 )
+from calib.cli.robot_options import resolve_for, with_robot_options
 from calib.loading import load_run
 from calib.report import build_report
 from calib.robot_config import RobotOptions

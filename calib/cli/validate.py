@@ -15,8 +15,8 @@ from calib.cli.common import (
     Verbose,
     echo_json,
     log_command,
-    with_robot_options,
 )
+from calib.cli.robot_options import with_robot_options
 from calib.errors import ExitCode
 from calib.robot_config import RobotOptions
 from calib.validation import Comparison, ValidationJob, ValidationOutcome, run_validation

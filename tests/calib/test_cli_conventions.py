@@ -16,11 +16,11 @@ import pytest
 from typer.testing import CliRunner
 
 import calib
-import calib.cli.common as cli_common
+import calib.cli.robot_options as cli_robot_options
 import calib.job as job_module
 import calib.validation as validation_module
-from calib.cli.common import robot_options
 from calib.cli.main import app
+from calib.cli.robot_options import robot_options
 from calib.errors import ExitCode
 from calib.robot_config import DEFAULTS_WARNING, RobotOptions
 from formats.gains import write_gains
@@ -207,7 +207,7 @@ def test_robot_options_maps_every_flag_to_its_role():
 def resolved(monkeypatch):
     """Every RobotOptions a command resolved, and the robots it got."""
     seen: list[tuple[RobotOptions, object]] = []
-    for module in (cli_common, job_module, validation_module):
+    for module in (cli_robot_options, job_module, validation_module):
         real = module.resolve
 
         def recording(log, options, real=real):
@@ -519,3 +519,17 @@ def test_a_malformed_variant_is_a_usage_error(wall_log, command, args, hint):
     assert result.stderr.count("\n") == 1
     assert result.stderr.startswith("calib: error: ")
     assert hint in result.stderr
+
+
+def test_json_has_no_nan(capsys):
+    from calib.cli.common import echo_json
+
+    echo_json({"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": -float("inf")}}, "row")
+    line = capsys.readouterr().out
+    assert json.loads(line) == {
+        "schema_version": 1,
+        "kind": "row",
+        "a": None,
+        "b": [1.0, None],
+        "c": {"d": None},
+    }

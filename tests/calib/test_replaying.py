@@ -92,5 +92,5 @@ def test_replay_cli_json():
         assert high - low < 1e-3
         assert low <= r["c_right"] <= high
     bad = runner.invoke(app, ["replay", str(SAMPLES / "wall_taped.csv"), "--variant", "x:foo=1"])
-    assert bad.exit_code == ExitCode.INVALID_INPUT
+    assert bad.exit_code == ExitCode.USAGE  # a malformed variant is a usage error
     assert "unknown key 'foo'" in bad.stderr

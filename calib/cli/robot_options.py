@@ -1,0 +1,162 @@
+"""The robot and topic options of every command that reads a log, as one RobotOptions."""
+
+from __future__ import annotations
+
+import functools
+import inspect
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from calib.cli.common import reported_errors
+from calib.robot_config import HeadingTopicError, ResolvedRobot, RobotOptions, resolve
+
+__all__ = [
+    "ROBOT_FLAGS",
+    "ControllerYamlOpt",
+    "HeadingOpt",
+    "RobotOpt",
+    "UrdfOpt",
+    "resolve_for",
+    "robot_options",
+    "with_robot_options",
+]
+
+RobotOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--robot",
+        metavar="FILE",
+        help="Robot file (default: <log>.robot.yaml or robot.yaml beside the log).",
+    ),
+]
+ControllerYamlOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--controller-yaml",
+        metavar="FILE",
+        help="diff_drive_controller parameters (ROS 2 or ROS 1 YAML): wheel separation, "
+        "radius, multipliers, joint names; the robot file wins over it.",
+    ),
+]
+UrdfOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--urdf",
+        metavar="FILE",
+        help="URDF of the robot: wheel joints' origins and cylinder radii (below the robot "
+        "file and the controller YAML).",
+    ),
+]
+HeadingOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--heading",
+        metavar="TOPIC",
+        help="Heading reference topic (LaserScan, Imu, PoseStamped or Odometry) for this run, "
+        "overriding the robot file's heading.topic.",
+    ),
+]
+
+
+def _topic_option(flag: str, what: str) -> Any:
+    return Annotated[
+        str | None,
+        typer.Option(flag, metavar="TOPIC", help=f"{what} topic, overriding the robot file's."),
+    ]
+
+
+ROBOT_FLAGS: tuple[tuple[str, str | None, Any], ...] = (
+    ("robot_file", None, RobotOpt),
+    ("controller_yaml", None, ControllerYamlOpt),
+    ("urdf", None, UrdfOpt),
+    ("heading", "heading", HeadingOpt),
+    ("wheels_topic", "wheels", _topic_option("--wheels-topic", "Wheel JointState")),
+    ("sonar_front_topic", "sonar_front", _topic_option("--sonar-front-topic", "Front sonar")),
+    ("sonar_rear_topic", "sonar_rear", _topic_option("--sonar-rear-topic", "Rear sonar")),
+    ("cmd_vel_topic", "cmd_vel", _topic_option("--cmd-vel-topic", "Velocity command")),
+    ("gains_topic", "gains", _topic_option("--gains-topic", "Compensation gains")),
+    ("truth_topic", "ground_truth", _topic_option("--truth-topic", "Ground-truth pose")),
+    ("odom_topic", "odometry", _topic_option("--odom-topic", "Odometry")),
+)
+"""The options of every command that reads a log: ``(parameter, topic role or None, type)``.
+
+The roles are :data:`calib.robot_config.TOPIC_OVERRIDES`'."""
+
+
+def robot_options(
+    robot_file: Path | None = None,
+    controller_yaml: Path | None = None,
+    urdf: Path | None = None,
+    **topics: str | None,
+) -> RobotOptions:
+    """The :class:`RobotOptions` of the command-line values (parameter names of ROBOT_FLAGS).
+
+    Args:
+        robot_file: ``--robot``.
+        controller_yaml: ``--controller-yaml``.
+        urdf: ``--urdf``.
+        **topics: The topic flags by parameter name (``heading``, ``wheels_topic``, ...);
+            None for a flag not given.
+
+    Raises:
+        HeadingTopicError: An empty topic name (a usage error), named by its flag.
+    """
+    roles = {name: role for name, role, _ in ROBOT_FLAGS if role is not None}
+    unknown = set(topics) - set(roles)
+    if unknown:
+        raise TypeError(f"not topic options: {', '.join(sorted(unknown))}")
+    pairs = tuple(
+        (roles[name], topic)
+        for name, _, _ in ROBOT_FLAGS
+        if (topic := topics.get(name)) is not None
+    )
+    for name, topic in topics.items():
+        if topic is not None and not topic.strip():
+            flag = "--heading" if name == "heading" else f"--{name.replace('_', '-')}"
+            raise HeadingTopicError(f"{flag}: the topic name is empty")
+    return RobotOptions(
+        robot_file=robot_file, controller_yaml=controller_yaml, urdf=urdf, topics=pairs
+    )
+
+
+def with_robot_options(command: Callable[..., None]) -> Callable[..., None]:
+    """Give a command the options of :data:`ROBOT_FLAGS` in place of its ``robot`` parameter.
+
+    The command declares ``robot: RobotOptions`` (no default); the command line shows
+    ``--robot FILE``, ``--controller-yaml FILE``, ``--urdf FILE``, ``--heading TOPIC`` and the
+    other topic flags there, and the command receives them as one :class:`RobotOptions`.
+    """
+    signature = inspect.signature(command, eval_str=True)
+    if "robot" not in signature.parameters:
+        raise TypeError(f"{command.__name__} has no 'robot' parameter")
+    flags = [
+        inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None, annotation=kind)
+        for name, _, kind in ROBOT_FLAGS
+    ]
+    params: list[inspect.Parameter] = []
+    for p in signature.parameters.values():
+        if p.name == "robot":
+            params += flags
+        else:
+            params.append(p.replace(kind=inspect.Parameter.KEYWORD_ONLY))
+
+    @functools.wraps(command)
+    def wrapper(**kwargs: Any) -> None:
+        values = {name: kwargs.pop(name) for name, _, _ in ROBOT_FLAGS}
+        with reported_errors():
+            options = robot_options(**values)
+        command(robot=options, **kwargs)
+
+    wrapper.__signature__ = signature.replace(parameters=params)  # type: ignore[attr-defined]
+    return wrapper
+
+
+def resolve_for(log: Path, options: RobotOptions) -> ResolvedRobot:
+    """:func:`calib.robot_config.resolve`, its warnings shown as ``calib: warning:`` lines."""
+    resolved = resolve(log, options)
+    for note in resolved.warnings:
+        typer.echo(f"calib: warning: {note}", err=True)
+    return resolved
