@@ -1,18 +1,22 @@
-"""Pieces every command shares: error mapping and atomic figure saving."""
+"""Pieces every command shares: error mapping, variants, JSON and atomic figure saving."""
 
 from __future__ import annotations
 
+import json
+import math
 import sys
 import time
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from calib.errors import EXPECTED_ERRORS, CalibError, ExitCode
+from calib.job import JSON_SCHEMA_VERSION
+from calib.variants import Variant, grid, parse_variant
 from formats.atomic import atomic_write
 
 if TYPE_CHECKING:
@@ -21,36 +25,70 @@ if TYPE_CHECKING:
 __all__ = [
     "PROGRESS_MIN_BYTES",
     "GammaOpt",
-    "HeadingOpt",
     "LogArg",
     "NoChecks",
     "Quiet",
-    "RobotOpt",
     "Strict",
     "VariantOpt",
     "Verbose",
+    "echo_json",
     "log_command",
     "progress_bar",
     "reported_errors",
     "reported_warnings",
     "save_figure",
     "timed",
+    "variants_from",
 ]
 
+
 LogArg = Annotated[Path, typer.Argument(help="Log: CSV, MCAP, ROS 1 bag or ROS 2 bag.")]
-RobotOpt = Annotated[
-    Path | None,
-    typer.Option(help="Robot file (default: <log>.robot.yaml or robot.yaml beside the log)."),
-]
-HeadingOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--heading",
-        metavar="TOPIC",
-        help="Heading reference topic (LaserScan, Imu, PoseStamped or Odometry) for this run, "
-        "overriding the robot file's heading.topic.",
-    ),
-]
+
+
+def variants_from(
+    specs: list[str] | None, gamma: str | None, default: tuple[str, ...] = ()
+) -> list[Variant]:
+    """The variants of ``--variant`` and ``--gamma`` (else ``default``'s).
+
+    Raises:
+        typer.BadParameter: A malformed variant or grid (a usage error, exit 2).
+    """
+    try:
+        variants = [parse_variant(s) for s in specs or []]
+    except CalibError as err:
+        raise typer.BadParameter(str(err), param_hint="--variant") from err
+    try:
+        if gamma is not None:
+            variants += grid("gamma", gamma)
+    except CalibError as err:
+        raise typer.BadParameter(str(err), param_hint="--gamma") from err
+    return variants or [parse_variant(s) for s in default]
+
+
+def echo_json(doc: dict[str, Any], kind: str | None = None) -> None:
+    """Print one JSON document (one line) with ``schema_version`` (and ``kind``, for a row).
+
+    Commands with one result print one object; commands with rows print one line per row,
+    each with its ``kind`` (``variant``, ``method``, ``topic``, ``summary``, ...). Numbers
+    that are not finite become null (JSON has no NaN).
+    """
+    head: dict[str, Any] = {"schema_version": JSON_SCHEMA_VERSION}
+    if kind is not None:
+        head["kind"] = kind
+    typer.echo(json.dumps(_finite(head | doc), allow_nan=False))
+
+
+def _finite(value: Any) -> Any:
+    """``value`` with every NaN or infinite float (at any depth) replaced by None."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
 VariantOpt = Annotated[
     list[str] | None,
     typer.Option(
