@@ -1,5 +1,19 @@
 """Calibration jobs, plots and the ``calib`` command line (uses :mod:`replay`, :mod:`formats`)."""
 
+from calib import api
+from calib.api import ApiUsageError
+from calib.api_results import (
+    CompareResult,
+    EstimateResult,
+    ExportResult,
+    InspectResult,
+    PlanResult,
+    PlotChoiceError,
+    ReplayResult,
+    ReportResult,
+    SimulateResult,
+    ValidateResult,
+)
 from calib.bounds import Bounds, bounds_for, ratio_crlb_for
 from calib.comparing import VariantMetrics, compare_variants, inner_loop_comparison, metrics
 from calib.crlb import Crlb, WallRunData, WallRunDataError, ratio_crlb
@@ -70,6 +84,9 @@ from calib.variants import Variant, grid, parse_variant, robot_for
 
 __version__ = "0.1.0"
 
+# calib.api's functions stay in calib.api: at the package level estimate and report would
+# shadow the modules calib.estimate and calib.report, validate and plan the functions above.
+
 __all__ = [
     "BIAS_REFUSED",
     "EXPECTED_ERRORS",
@@ -77,20 +94,25 @@ __all__ = [
     "SCALE_POOR",
     "SCALE_REFUSED",
     "WHEELBASE_REFUSED",
+    "ApiUsageError",
     "Bounds",
     "CalibError",
+    "CompareResult",
     "Crlb",
     "DriveFit",
     "Estimate",
     "EstimateJob",
     "EstimateLimits",
     "EstimateOutcome",
+    "EstimateResult",
     "ExitCode",
     "ExportJob",
     "ExportOutcome",
+    "ExportResult",
     "Extraction",
     "ImuFrameError",
     "InnerLoopRun",
+    "InspectResult",
     "LengthPlan",
     "LsqEstimate",
     "LsqResult",
@@ -100,13 +122,19 @@ __all__ = [
     "OrientationNoise",
     "Plan",
     "PlanNoise",
+    "PlanResult",
     "PlanningError",
+    "PlotChoiceError",
+    "ReplayResult",
     "Report",
+    "ReportResult",
     "RunData",
     "RunDataError",
     "RunSummary",
+    "SimulateResult",
     "SimulationReport",
     "TurnPlan",
+    "ValidateResult",
     "Validation",
     "Variant",
     "VariantMetrics",
@@ -117,6 +145,7 @@ __all__ = [
     "__version__",
     "absolute_measurements",
     "adaptation_inputs",
+    "api",
     "bounds_for",
     "build_report",
     "compare_variants",
