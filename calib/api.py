@@ -99,6 +99,14 @@ def _options(robot: RobotArg, heading: str | None) -> RobotOptions | Robot:
     if isinstance(robot, Robot):
         return with_topics(robot, extra)
     if isinstance(robot, RobotOptions):
+        robot = replace(
+            robot,
+            **{
+                name: Path(value)
+                for name in ("robot_file", "controller_yaml", "urdf")
+                if isinstance(value := getattr(robot, name), str)
+            },
+        )
         kept = tuple((role, t) for role, t in robot.topics if not (extra and role == "heading"))
         return replace(robot, topics=(*kept, *extra))
     if robot is None or isinstance(robot, str | os.PathLike):
