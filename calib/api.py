@@ -9,7 +9,8 @@ each returns a result of :mod:`calib.api_results` with ``to_frame()`` (pandas) a
 ``robot`` is a robot-file path, a :class:`formats.robot.Robot`, a
 :class:`calib.robot_config.RobotOptions` (robot file, controller YAML, URDF, topic overrides:
 resolved by :func:`calib.robot_config.resolve`, as the command line is) or None (the robot
-file beside the log, else the built-in defaults, with a warning). Errors are the library's
+file beside the log, else the built-in defaults, with a warning); a ``Robot`` given as such
+counts as a robot file (``geometry_source`` ``robot-file``, no path). Errors are the library's
 exceptions (:class:`calib.CalibError`, :class:`formats.FormatError`, ``replay.ReplayError``
 subclasses), never ``SystemExit``; what the command prints as ``calib: warning:`` lines is
 issued as Python warnings. A non-converged estimate (the command's exit 4) is a result with
@@ -93,6 +94,10 @@ class ApiUsageError(CalibError, ValueError):
     exit_code = ExitCode.USAGE
 
 
+def _path(value: PathArg | None) -> Path | None:
+    return Path(value) if value is not None else None
+
+
 def _options(robot: RobotArg, heading: str | None) -> RobotOptions | Robot:
     """``robot`` as options (or a description), with ``heading`` as a topic override."""
     extra = (("heading", heading),) if heading is not None else ()
@@ -101,11 +106,9 @@ def _options(robot: RobotArg, heading: str | None) -> RobotOptions | Robot:
     if isinstance(robot, RobotOptions):
         robot = replace(
             robot,
-            **{
-                name: Path(value)
-                for name in ("robot_file", "controller_yaml", "urdf")
-                if isinstance(value := getattr(robot, name), str)
-            },
+            robot_file=_path(robot.robot_file),
+            controller_yaml=_path(robot.controller_yaml),
+            urdf=_path(robot.urdf),
         )
         kept = tuple((role, t) for role, t in robot.topics if not (extra and role == "heading"))
         return replace(robot, topics=(*kept, *extra))

@@ -93,8 +93,28 @@ def _choice(what: str, value: str, allowed: Sequence[str]) -> None:
         raise PlotChoiceError(f"unknown {what} {value!r}; one of {', '.join(allowed)}")
 
 
-@dataclass(frozen=True)
-class EstimateResult:
+class _Shown:
+    """A short ``repr`` (not the library result's arrays) and a table for notebooks."""
+
+    def _brief(self) -> dict[str, object]:
+        raise NotImplementedError
+
+    def to_frame(self) -> DataFrame:
+        """The result as a table."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        """``Name(key=value, ...)`` of the headline numbers."""
+        inner = ", ".join(f"{k}={v!r}" for k, v in self._brief().items())
+        return f"{type(self).__name__}({inner})"
+
+    def _repr_html_(self) -> str:
+        """The frame as HTML (what Jupyter shows for the result)."""
+        return str(self.to_frame().to_html())
+
+
+@dataclass(frozen=True, repr=False)
+class EstimateResult(_Shown):
     """What :func:`calib.api.estimate` found.
 
     Attributes:
@@ -107,6 +127,14 @@ class EstimateResult:
     result: EstimateOutcome
     geometry_source: GeometrySource
     robot_warnings: tuple[str, ...] = ()
+
+    def _brief(self) -> dict[str, object]:
+        return {
+            "method": self.method,
+            "c_right": self.c_right,
+            "ci95": self.ci95,
+            "converged": self.converged,
+        }
 
     @property
     def chosen(self) -> MethodResult:
@@ -209,8 +237,8 @@ class EstimateResult:
         return artists
 
 
-@dataclass(frozen=True)
-class InspectResult:
+@dataclass(frozen=True, repr=False)
+class InspectResult(_Shown):
     """What :func:`calib.api.inspect` saw in a log.
 
     Attributes:
@@ -223,6 +251,10 @@ class InspectResult:
     result: LogInspection
     geometry_source: GeometrySource
     robot_warnings: tuple[str, ...] = ()
+
+    def _brief(self) -> dict[str, object]:
+        r = self.result
+        return {"path": str(r.path), "fmt": r.fmt, "topics": len(r.topics), "ok": self.ok}
 
     @property
     def ok(self) -> bool:
@@ -281,8 +313,8 @@ def _replay_axes(ax: Axes, replays: Sequence[VariantReplay], quantity: str) -> l
     return artists
 
 
-@dataclass(frozen=True)
-class ReplayResult:
+@dataclass(frozen=True, repr=False)
+class ReplayResult(_Shown):
     """What :func:`calib.api.replay` replayed.
 
     Attributes:
@@ -290,6 +322,9 @@ class ReplayResult:
     """
 
     result: tuple[VariantReplay, ...]
+
+    def _brief(self) -> dict[str, object]:
+        return {"variants": [r.variant.name for r in self.result]}
 
     def summary(self) -> list[dict[str, object]]:
         """The lines ``calib replay --json`` prints, one per variant."""
@@ -327,8 +362,8 @@ class ReplayResult:
         return _replay_axes(_axes(ax), self.result, quantity)
 
 
-@dataclass(frozen=True)
-class CompareResult:
+@dataclass(frozen=True, repr=False)
+class CompareResult(_Shown):
     """What :func:`calib.api.compare` compared.
 
     Attributes:
@@ -340,6 +375,9 @@ class CompareResult:
     result: tuple[VariantMetrics, ...]
     replays: tuple[VariantReplay, ...]
     inner_loop: tuple[DriveFit, tuple[InnerLoopRun, ...]] | None = None
+
+    def _brief(self) -> dict[str, object]:
+        return {"variants": [r.name for r in self.result]}
 
     def summary(self) -> list[dict[str, object]]:
         """The rows ``calib compare --json`` prints (without the inner-loop document)."""
@@ -371,8 +409,8 @@ class CompareResult:
         return comparison_figure(self.replays)
 
 
-@dataclass(frozen=True)
-class ValidateResult:
+@dataclass(frozen=True, repr=False)
+class ValidateResult(_Shown):
     """What :func:`calib.api.validate` found on the held-out run.
 
     Attributes:
@@ -384,6 +422,9 @@ class ValidateResult:
     result: ValidationOutcome
     geometry_source: GeometrySource
     robot_warnings: tuple[str, ...] = ()
+
+    def _brief(self) -> dict[str, object]:
+        return {"improvement": self.improvement, "worse": self.worse}
 
     @property
     def improvement(self) -> float:
@@ -460,8 +501,8 @@ class ValidateResult:
         return artists
 
 
-@dataclass(frozen=True)
-class PlanResult:
+@dataclass(frozen=True, repr=False)
+class PlanResult(_Shown):
     """What :func:`calib.api.plan` planned.
 
     Attributes:
@@ -469,6 +510,12 @@ class PlanResult:
     """
 
     result: Plan
+
+    def _brief(self) -> dict[str, object]:
+        return {
+            "source": self.result.source,
+            "lengths_m": {p.method: p.length for p in self.result.lengths},
+        }
 
     def summary(self) -> dict[str, Any]:
         """The document ``calib plan --json`` prints."""
@@ -535,8 +582,8 @@ class PlanResult:
         return list(bars)
 
 
-@dataclass(frozen=True)
-class SimulateResult:
+@dataclass(frozen=True, repr=False)
+class SimulateResult(_Shown):
     """What :func:`calib.api.simulate` ran.
 
     Attributes:
@@ -546,6 +593,12 @@ class SimulateResult:
 
     result: SimulationReport
     written: tuple[Path, Path | None] | None = None
+
+    def _brief(self) -> dict[str, object]:
+        return {
+            "scenario": self.result.runs.scenario.value,
+            "runs": [s.label for s in self.result.summaries],
+        }
 
     def to_frame(self) -> DataFrame:
         """One row per run: final pose (m, m, rad), gain, distance (m), errors (rad, m)."""
@@ -606,8 +659,8 @@ class SimulateResult:
         return scenario_figure(self.result)
 
 
-@dataclass(frozen=True)
-class ExportResult:
+@dataclass(frozen=True, repr=False)
+class ExportResult(_Shown):
     """What :func:`calib.api.export` exported.
 
     Attributes:
@@ -619,6 +672,10 @@ class ExportResult:
     result: ExportOutcome
     gains: GainFile
     fmt: str
+
+    def _brief(self) -> dict[str, object]:
+        written = self.result.written
+        return {"fmt": self.fmt, "written": str(written) if written is not None else None}
 
     @property
     def text(self) -> str | None:
@@ -660,8 +717,8 @@ class ExportResult:
 _PAGE_DPI = 100
 
 
-@dataclass(frozen=True)
-class ReportResult:
+@dataclass(frozen=True, repr=False)
+class ReportResult(_Shown):
     """The figures of :func:`calib.api.report` (built, never saved).
 
     Attributes:
@@ -669,6 +726,9 @@ class ReportResult:
     """
 
     result: Report
+
+    def _brief(self) -> dict[str, object]:
+        return {"pages": [n for n, _ in self.result.pages]}
 
     @property
     def figures(self) -> dict[str, Figure]:

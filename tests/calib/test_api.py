@@ -389,3 +389,14 @@ def test_the_package_keeps_its_modules():
     assert callable(calib.report.build_report)
     assert calib.api.estimate is api.estimate
     assert calib.EstimateResult is api.EstimateResult
+
+
+def test_reprs_are_short_and_notebooks_get_the_table(wall_estimate):
+    text = repr(wall_estimate)
+    assert text.startswith("EstimateResult(method='mrac', c_right=1.00")
+    assert len(text) < 200
+    assert "array" not in text
+    html = wall_estimate._repr_html_()
+    assert html.startswith("<table")
+    assert "c_right" in html
+    assert repr(api.replay(WALL)) == "ReplayResult(variants=['robot'])"
