@@ -25,7 +25,7 @@ from calib.methods import MethodUnsupportedError
 from calib.robot_config import DEFAULTS_WARNING, HeadingTopicError, RobotOptions
 from calib.variants import parse_variant
 from formats.errors import FormatError
-from formats.robot import load_robot
+from formats.robot import load_robot, robot_yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_logs"
@@ -400,3 +400,26 @@ def test_reprs_are_short_and_notebooks_get_the_table(wall_estimate):
     assert html.startswith("<table")
     assert "c_right" in html
     assert repr(api.replay(WALL)) == "ReplayResult(variants=['robot'])"
+
+
+def test_options_a_job_cannot_express_go_through_the_resolved_robot(pose_gains):
+    """A topic override the jobs have no field for: resolved, handed over as a robot file."""
+    doc = cli_json("estimate", WALL)
+    options = RobotOptions(topics=(("cmd_vel", "/cmd_vel"),))
+    r = api.estimate(WALL, options)
+    assert r.c_right == doc["c_right"]
+    assert r.result.robot_path == ROBOT  # the file the options resolved to, not a temporary
+    check = cli_json("validate", pose_gains, IMU)
+    for robot in (options, load_robot(ROBOT)):
+        assert api.validate(pose_gains, IMU, robot).improvement == check["improvement"]
+
+
+def test_a_robot_unlike_the_file_beside_the_log_is_the_one_used(tmp_path, wall_estimate):
+    other = dataclasses.replace(load_robot(ROBOT), wheelbase=0.53)
+    path = tmp_path / "other.robot.yaml"
+    path.write_text(robot_yaml(other), encoding="utf-8")
+    doc = cli_json("estimate", WALL, "--robot", path)
+    r = api.estimate(WALL, other)
+    assert r.c_right == doc["c_right"]
+    assert r.c_right != wall_estimate.c_right
+    assert api.estimate(WALL, RobotOptions(robot_file=path)).c_right == doc["c_right"]
