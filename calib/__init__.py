@@ -17,6 +17,7 @@ from calib.api_results import (
 from calib.bounds import Bounds, bounds_for, ratio_crlb_for
 from calib.comparing import VariantMetrics, compare_variants, inner_loop_comparison, metrics
 from calib.crlb import Crlb, WallRunData, WallRunDataError, ratio_crlb
+from calib.documents import JSON_SCHEMA_VERSION
 from calib.errors import EXPECTED_ERRORS, CalibError, ExitCode, NotConvergedError
 from calib.estimate import (
     Estimate,
@@ -35,7 +36,7 @@ from calib.identify import (
     identify_drives,
     inner_loop_runs,
 )
-from calib.job import JSON_SCHEMA_VERSION, EstimateJob, EstimateOutcome, run_estimate
+from calib.job import EstimateJob, EstimateOutcome, run_estimate
 from calib.lsq import LsqEstimate, estimate_lsq, wall_run_data
 from calib.lsq_model import RunData, RunDataError, run_data
 from calib.lsq_runs import (

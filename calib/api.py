@@ -129,38 +129,22 @@ def _resolved(log: Path, given: RobotOptions | Robot) -> ResolvedRobot:
     return done
 
 
-def _plain_options(given: RobotOptions | Robot) -> RobotOptions | None:
-    """``given`` when a job's own ``robot_file`` and ``heading`` fields express it, else None."""
-    if (
-        isinstance(given, RobotOptions)
-        and given.controller_yaml is None
-        and given.urdf is None
-        and all(role == "heading" for role, _ in given.topics)
-    ):
-        return given
-    return None
-
-
 @contextmanager
-def _job_robot(
-    given: RobotOptions | Robot, resolved: ResolvedRobot
-) -> Iterator[tuple[Path | None, str | None]]:
-    """The ``(robot_file, heading)`` a path-based job gets for ``given``.
+def _job_robot(given: RobotOptions | Robot, resolved: ResolvedRobot) -> Iterator[RobotOptions]:
+    """The :class:`RobotOptions` a job gets for ``given``.
 
-    The jobs (:class:`calib.job.EstimateJob`, :class:`calib.validation.ValidationJob`) take a
-    robot-file path and a heading topic, as the command line gives them. A description or
-    options they cannot express (controller YAML, URDF, other topics) are resolved here and
-    handed over as a temporary robot file of the resolved description (written by
-    :func:`formats.robot.robot_yaml`, which :func:`formats.robot.load_robot` reads back).
+    Options go to the job as they are (it resolves them as the command line's). A
+    :class:`formats.Robot` given directly has no file: it is handed over as a temporary robot
+    file of that description (written by :func:`formats.robot.robot_yaml`, which
+    :func:`formats.robot.load_robot` reads back).
     """
-    plain = _plain_options(given)
-    if plain is not None:
-        yield plain.robot_file, plain.heading
+    if isinstance(given, RobotOptions):
+        yield given
         return
     with tempfile.TemporaryDirectory(prefix="calib-api-") as folder:
         path = Path(folder) / "robot.yaml"
         path.write_text(robot_yaml(resolved.robot), encoding="utf-8")
-        yield path, None
+        yield RobotOptions(robot_file=path)
 
 
 def _logs(path: PathArg | Sequence[PathArg]) -> tuple[Path, ...]:
@@ -215,11 +199,11 @@ def estimate(
         raise ApiUsageError(f"gamma must be > 0, got {gamma}")
     given = _options(robot, heading)
     resolved = _resolved(logs[0], given)
-    with _job_robot(given, resolved) as (robot_file, topic):
+    with _job_robot(given, resolved) as job_robot:
         outcome = run_estimate(
             EstimateJob(
                 log=logs[0],
-                robot_file=robot_file,
+                robot=job_robot,
                 law=law,
                 gamma=gamma,
                 output=Path(output) if output is not None else None,
@@ -228,10 +212,9 @@ def estimate(
                 strict=strict,
                 method=method,
                 more_logs=logs[1:],
-                heading=topic,
             )
         )
-    if _plain_options(given) is None:
+    if isinstance(given, Robot):
         outcome = replace(outcome, robot_path=resolved.path)
     return EstimateResult(outcome, resolved.geometry_source, resolved.warnings)
 
@@ -288,9 +271,10 @@ def replay(
     """
     log = Path(path)
     chosen = _variants(variants, gamma) or [Variant("robot")]
-    description = _resolved(log, _options(robot, heading)).robot
+    resolved = _resolved(log, _options(robot, heading))
+    description = resolved.robot
     run = load_run(log, description, checks=checks, strict=strict)
-    return ReplayResult(tuple(replay_variants(run, description, chosen)))
+    return ReplayResult(tuple(replay_variants(run, description, chosen)), resolved.geometry_source)
 
 
 def compare(
@@ -323,11 +307,12 @@ def compare(
     """
     log = Path(path)
     chosen = _variants(variants, gamma) or [parse_variant(s) for s in DEFAULT_COMPARE]
-    description = _resolved(log, _options(robot, heading)).robot
+    resolved = _resolved(log, _options(robot, heading))
+    description = resolved.robot
     run = load_run(log, description, checks=checks, strict=strict)
     replays, rows = compare_variants(run, description, chosen)
     inner = inner_loop_comparison(run, description) if inner_loop else None
-    return CompareResult(tuple(rows), tuple(replays), inner)
+    return CompareResult(tuple(rows), tuple(replays), inner, resolved.geometry_source)
 
 
 def validate(
@@ -352,18 +337,17 @@ def validate(
     log = Path(path)
     given = _options(robot, heading)
     resolved = _resolved(log, given)
-    with _job_robot(given, resolved) as (robot_file, topic):
+    with _job_robot(given, resolved) as job_robot:
         outcome = run_validation(
             ValidationJob(
                 gains=Path(gains),
                 log=log,
-                robot_file=robot_file,
-                heading=topic,
+                robot=job_robot,
                 checks=checks,
                 strict=strict,
             )
         )
-    if _plain_options(given) is None:
+    if isinstance(given, Robot):
         outcome = replace(outcome, robot_path=resolved.path)
     return ValidateResult(outcome, resolved.geometry_source, resolved.warnings)
 

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from calib.comparing import VariantMetrics
+from calib.documents import document, plan_document
 from calib.errors import CalibError
 from calib.exporting import ExportOutcome
 from calib.identify import DriveFit, InnerLoopRun
@@ -186,9 +187,16 @@ class EstimateResult(_Shown):
         """``converged`` or ``NOT converged: <reason>``."""
         return self.chosen.verdict
 
-    def summary(self) -> dict[str, Any]:
-        """The document ``calib estimate --json`` prints."""
-        return self.result.summary()
+    def summary(self) -> dict[str, Any] | list[dict[str, Any]]:
+        """What ``calib estimate --json`` prints.
+
+        One object; with ``method="all"`` the JSON Lines as a list: one ``kind: method``
+        object per method, then the ``kind: summary`` object.
+        """
+        if not self.result.compared:
+            return self.result.summary()
+        rows = [{"kind": "method", **self.result.method_summary(r)} for r in self.result.results]
+        return [*rows, {"kind": "summary", **self.result.summary()}]
 
     def to_frame(self) -> DataFrame:
         """One row per method estimated (``method="all"``: every supported one)."""
@@ -322,13 +330,15 @@ class ReplayResult(_Shown):
     """
 
     result: tuple[VariantReplay, ...]
+    geometry_source: str = "robot-file"
 
     def _brief(self) -> dict[str, object]:
         return {"variants": [r.variant.name for r in self.result]}
 
     def summary(self) -> list[dict[str, object]]:
         """The lines ``calib replay --json`` prints, one per variant."""
-        return [r.summary() for r in self.result]
+        source = {"geometry_source": self.geometry_source}
+        return [document(r.summary() | source, "variant") for r in self.result]
 
     def to_frame(self) -> DataFrame:
         """One row per variant (null numbers become NaN)."""
@@ -375,13 +385,26 @@ class CompareResult(_Shown):
     result: tuple[VariantMetrics, ...]
     replays: tuple[VariantReplay, ...]
     inner_loop: tuple[DriveFit, tuple[InnerLoopRun, ...]] | None = None
+    geometry_source: str = "robot-file"
 
     def _brief(self) -> dict[str, object]:
         return {"variants": [r.name for r in self.result]}
 
     def summary(self) -> list[dict[str, object]]:
-        """The rows ``calib compare --json`` prints (without the inner-loop document)."""
-        return [r.as_dict() for r in self.result]
+        """The lines ``calib compare --json`` prints: the variant rows, then the inner loop's."""
+        source = {"geometry_source": self.geometry_source}
+        lines = [document(r.as_dict() | source, "variant") for r in self.result]
+        if self.inner_loop is not None:
+            fit, runs = self.inner_loop
+            doc = {
+                "drives": {
+                    "left": dataclasses.asdict(fit.left),
+                    "right": dataclasses.asdict(fit.right),
+                },
+                "inner_loop": [dataclasses.asdict(r) for r in runs],
+            }
+            lines.append(document(doc | source, "inner_loop"))
+        return lines
 
     def to_frame(self) -> DataFrame:
         """One row per variant (the compare table; NaN where undefined)."""
@@ -519,7 +542,7 @@ class PlanResult(_Shown):
 
     def summary(self) -> dict[str, Any]:
         """The document ``calib plan --json`` prints."""
-        return dict(_plain(self.result))
+        return plan_document(self.result)
 
     def to_frame(self) -> DataFrame:
         """One row per straight-run length plan, then one for the turns plan when there is one.

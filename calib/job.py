@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from calib.documents import JSON_SCHEMA_VERSION
 from calib.errors import CalibError
 from calib.estimate import Estimate
 from calib.loading import load_run
@@ -27,10 +28,7 @@ from formats.gains import GainFile, write_gains
 from formats.robot import Robot
 from formats.run import RunLog
 
-__all__ = ["JSON_SCHEMA_VERSION", "EstimateJob", "EstimateOutcome", "run_estimate"]
-
-JSON_SCHEMA_VERSION = 1
-"""``schema_version`` of every JSON document the tool prints or saves (an integer)."""
+__all__ = ["EstimateJob", "EstimateOutcome", "run_estimate"]
 
 
 @dataclass(frozen=True)

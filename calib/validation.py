@@ -56,8 +56,8 @@ from typing import Any
 
 import numpy as np
 
+from calib.documents import JSON_SCHEMA_VERSION
 from calib.errors import CalibError
-from calib.job import JSON_SCHEMA_VERSION
 from calib.loading import load_run
 from calib.robot_config import GeometrySource, RobotOptions, resolve
 from calib.sources import absolute_measurements

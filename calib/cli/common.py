@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 import warnings
@@ -14,8 +13,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from calib.documents import document
 from calib.errors import EXPECTED_ERRORS, CalibError, ExitCode
-from calib.job import JSON_SCHEMA_VERSION
 from calib.variants import Variant, grid, parse_variant
 from formats.atomic import atomic_write
 
@@ -72,21 +71,7 @@ def echo_json(doc: dict[str, Any], kind: str | None = None) -> None:
     each with its ``kind`` (``variant``, ``method``, ``topic``, ``summary``, ...). Numbers
     that are not finite become null (JSON has no NaN).
     """
-    head: dict[str, Any] = {"schema_version": JSON_SCHEMA_VERSION}
-    if kind is not None:
-        head["kind"] = kind
-    typer.echo(json.dumps(_finite(head | doc), allow_nan=False))
-
-
-def _finite(value: Any) -> Any:
-    """``value`` with every NaN or infinite float (at any depth) replaced by None."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
+    typer.echo(json.dumps(document(doc, kind), allow_nan=False))
 
 
 VariantOpt = Annotated[

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-import dataclasses
+import json
 import math
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
-from calib.cli.common import Quiet, Verbose, echo_json, reported_errors, reported_warnings, timed
+from calib.cli.common import Quiet, Verbose, reported_errors, reported_warnings, timed
+from calib.documents import plan_document
 from calib.plans import plan as run_plan
 from formats.robot import load_robot
 
@@ -29,16 +30,6 @@ class PlanSource(StrEnum):
 def _positive(value: float | None) -> float | None:
     if value is not None and not (math.isfinite(value) and value > 0):
         raise typer.BadParameter(f"must be a finite number > 0, got {value}")
-    return value
-
-
-def _plain(value: Any) -> Any:
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, tuple | list):
-        return [_plain(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
     return value
 
 
@@ -105,9 +96,7 @@ def plan(
             speed=speed,
         )
     if as_json:
-        doc = _plain(result)
-        doc["measurement_kind"] = doc.pop("kind")  # ``kind`` names a JSON line's row kind
-        echo_json(doc)
+        typer.echo(json.dumps(plan_document(result), allow_nan=False))
         return
     typer.echo(
         f"source: {result.source} ({result.kind} series), heading noise {noise:g} rad, "

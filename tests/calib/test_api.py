@@ -96,13 +96,15 @@ def test_estimate_frame_is_one_row_with_the_cli_numbers(wall_estimate):
 
 
 def test_estimate_all_methods_is_one_row_per_method():
-    doc = cli_json("estimate", WALL, "--method", "all")
+    lines = cli_lines("estimate", WALL, "--method", "all")
+    methods = [line for line in lines if line["kind"] == "method"]
+    (doc,) = (line for line in lines if line["kind"] == "summary")
     r = api.estimate(WALL, method="all")
     frame = r.to_frame()
-    assert list(frame["method"]) == [m["method"] for m in doc["methods"]]
-    assert list(frame["c_right"]) == [m["c_right"] for m in doc["methods"]]
+    assert list(frame["method"]) == [m["method"] for m in methods] == doc["methods"]
+    assert list(frame["c_right"]) == [m["c_right"] for m in methods]
     assert frame.loc[frame["recommended"], "method"].tolist() == [doc["recommended"]]
-    assert plain(r.summary()) == doc
+    assert plain(r.summary()) == lines
     on_axes(r)
 
 
@@ -229,7 +231,7 @@ def test_compare_matches_cli_json_lines():
 def test_compare_default_variants_and_inner_loop_match_cli():
     lines = cli_lines("compare", WALL, "--inner-loop")
     r = api.compare(WALL, inner_loop=True)
-    assert plain(r.summary()) == lines[:-1]
+    assert plain(r.summary()) == lines
     inner = lines[-1]["inner_loop"]
     frame = r.inner_loop_frame()
     assert len(frame) == len(inner)
