@@ -14,6 +14,7 @@ from formats.robot import (
     Robot,
     SonarParams,
     load_robot,
+    load_robot_file,
 )
 from replay.conventional import DriveConfig
 from replay.cross_coupling import CouplingConfig
@@ -24,7 +25,9 @@ from replay.sonar import SonarFilterConfig
 
 __all__ = [
     "DEFAULTS_WARNING",
+    "GEOMETRY_KEYS",
     "GEOMETRY_SOURCES",
+    "ROS_COUNTS_PER_REV",
     "TOPIC_OVERRIDES",
     "GeometrySource",
     "HeadingTopicError",
@@ -216,6 +219,26 @@ GEOMETRY_SOURCES: tuple[GeometrySource, ...] = (
     "defaults",
 )
 
+GEOMETRY_KEYS: tuple[str, ...] = (
+    "wheelbase",
+    "wheel_diameter",
+    "wheel_separation_multiplier",
+    "left_wheel_radius_multiplier",
+    "right_wheel_radius_multiplier",
+    "left_joint",
+    "right_joint",
+    "encoder_counts_per_rev",
+)
+"""Keys :func:`resolve` takes from the robot file, the controller YAML or the URDF, each from
+the highest-precedence source that gives it (``ResolvedRobot.geometry_keys``). The radius
+multipliers are the gains in force (``recorded_gains``), the joints ``wheels.left_joint`` /
+``right_joint``."""
+
+ROS_COUNTS_PER_REV = 1 << 20
+"""``encoder_counts_per_rev`` a controller YAML or URDF gives (a robot file's wins): ROS wheel
+angles are float radians, so the counts are a virtual resolution, fine enough (about 6e-6
+rad) that rounding the angles to counts is negligible."""
+
 TOPIC_OVERRIDES: dict[str, str] = {
     "wheels": "wheels.joint_states_topic",
     "heading": "heading.topic",
@@ -240,12 +263,15 @@ class RobotOptions:
         topics: Topic overrides as ``(role, topic)`` pairs, roles from
             :data:`TOPIC_OVERRIDES` (``--wheels-topic``, ``--heading``, ...); they win over
             the robot file's keys.
+        controller: The controller node in ``controller_yaml`` (``--controller NAME``); None:
+            the one node with ``wheel_radius``.
     """
 
     robot_file: Path | None = None
     controller_yaml: Path | None = None
     urdf: Path | None = None
     topics: tuple[tuple[str, str], ...] = ()
+    controller: str | None = None
 
     @property
     def heading(self) -> str | None:
@@ -260,20 +286,33 @@ class ResolvedRobot:
     Attributes:
         robot: The description the command uses (overrides applied).
         path: The robot file read, or None.
-        geometry_source: Where the nominal geometry (wheelbase, wheel diameter) came from.
+        geometry_source: Where the nominal geometry (wheelbase, wheel diameter) came from:
+            the highest-precedence source that gave either of them (``defaults`` when none
+            did); ``geometry_keys`` says it per key.
         warnings: What the caller must tell the user (for example that the geometry is the
             built-in defaults).
+        geometry_keys: ``(key, source)`` for every key of :data:`GEOMETRY_KEYS`.
     """
 
     robot: Robot
     path: Path | None
     geometry_source: GeometrySource
     warnings: tuple[str, ...] = ()
+    geometry_keys: tuple[tuple[str, GeometrySource], ...] = ()
+
+    @property
+    def key_sources(self) -> dict[str, GeometrySource]:
+        """``geometry_keys`` as a mapping."""
+        return dict(self.geometry_keys)
 
 
 def _set_key(robot: Robot, key: str, value: Any) -> Robot:
     """``robot`` with the dotted robot-file ``key`` (``section.name``) set to ``value``."""
     head, _, rest = key.partition(".")
+    if not rest:
+        if head not in {f.name for f in fields(robot)}:
+            raise ValueError(f"no robot-file key {key}")  # a programming error, not a user's
+        return replace(robot, **{head: value})
     section: Any = getattr(robot, head)
     if not is_dataclass(section) or rest not in {f.name for f in fields(section)}:
         raise ValueError(f"no robot-file key {key}")  # a programming error, not a user's
@@ -305,22 +344,118 @@ DEFAULTS_WARNING = (
 )
 """The warning every command gives when it runs on the built-in geometry."""
 
+_FILE_KEYS: dict[str, tuple[str, ...]] = {
+    "wheelbase": ("wheelbase", "wheel_separation"),
+    "wheel_diameter": ("wheel_diameter", "wheel_radius"),
+    "wheel_separation_multiplier": ("wheel_separation_multiplier",),
+    "left_wheel_radius_multiplier": ("left_wheel_radius_multiplier", "recorded_gains.c_left"),
+    "right_wheel_radius_multiplier": ("right_wheel_radius_multiplier", "recorded_gains.c_right"),
+    "left_joint": ("wheels.left_joint", "left_wheel_names"),
+    "right_joint": ("wheels.right_joint", "right_wheel_names"),
+    "encoder_counts_per_rev": ("encoder_counts_per_rev",),
+}
+_TARGET = {
+    "wheel_diameter": "wheel_diameter",
+    "wheel_separation_multiplier": "wheel_separation_multiplier",
+    "left_wheel_radius_multiplier": "recorded_gains.c_left",
+    "right_wheel_radius_multiplier": "recorded_gains.c_right",
+    "left_joint": "wheels.left_joint",
+    "right_joint": "wheels.right_joint",
+    "encoder_counts_per_rev": "encoder_counts_per_rev",
+}
+
+
+def _ros_values(options: RobotOptions, robot: Robot) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The geometry keys the controller YAML and the URDF give (absent keys left out)."""
+    from formats.ros_geometry import load_controller_geometry  # noqa: PLC0415
+    from formats.urdf import load_urdf_geometry  # noqa: PLC0415
+
+    yaml: dict[str, Any] = {}
+    if options.controller_yaml is not None:
+        c = load_controller_geometry(options.controller_yaml, options.controller)
+        pairs = {
+            "wheelbase": c.wheel_separation,
+            "wheel_diameter": None if c.wheel_radius is None else 2.0 * c.wheel_radius,
+            "wheel_separation_multiplier": c.separation_multiplier,
+            "left_wheel_radius_multiplier": c.left_multiplier,
+            "right_wheel_radius_multiplier": c.right_multiplier,
+            "left_joint": c.left_wheels[0] if c.left_wheels else None,
+            "right_joint": c.right_wheels[0] if c.right_wheels else None,
+        }
+        yaml = {k: v for k, v in pairs.items() if v is not None}
+        yaml["_left"], yaml["_right"] = c.left_wheels, c.right_wheels
+        if "wheel_diameter" in yaml:
+            yaml["encoder_counts_per_rev"] = ROS_COUNTS_PER_REV
+    urdf: dict[str, Any] = {}
+    if options.urdf is not None:
+        left = (robot.wheels.left_joint,) if robot.wheels.left_joint else yaml.get("_left", ())
+        right = (robot.wheels.right_joint,) if robot.wheels.right_joint else yaml.get("_right", ())
+        u = load_urdf_geometry(options.urdf, tuple(left), tuple(right))
+        urdf = {
+            "wheelbase": u.wheel_separation,
+            "wheel_diameter": 2.0 * u.wheel_radius,
+            "left_joint": u.left_joints[0],
+            "right_joint": u.right_joints[0],
+            "encoder_counts_per_rev": ROS_COUNTS_PER_REV,
+        }
+    return yaml, urdf
+
 
 def resolve(log: Path, options: RobotOptions) -> ResolvedRobot:
     """The robot description a command on ``log`` uses, and where it came from.
 
-    Precedence: command-line flags > robot file > controller YAML > URDF > built-in defaults.
+    Precedence, per key of :data:`GEOMETRY_KEYS`: command-line flags > robot file >
+    controller YAML > URDF > built-in defaults; the robot file wins only for the keys it
+    sets (in either spelling, ``wheel_radius`` or ``wheel_diameter``). The wheelbase is the
+    effective one, ``wheel_separation * wheel_separation_multiplier``: a separation from any
+    source is multiplied by the multiplier of the highest-precedence source that gives one
+    (a robot file's ``wheelbase`` is already effective and is taken as it is).
+    ``geometry_source`` is the highest-precedence source of the wheelbase and the wheel
+    diameter; :data:`DEFAULTS_WARNING` is in ``warnings`` exactly when neither came from a
+    source, another warning names the one that did not when only one did.
 
     Args:
         log: The log the robot drove (a robot file beside it is found).
         options: What the command line gave.
 
     Raises:
-        RobotFileError: An unreadable or invalid robot file.
+        RobotFileError: An unreadable or invalid robot file, controller YAML or URDF.
         HeadingTopicError: An empty topic override.
     """
     path = options.robot_file if options.robot_file is not None else find_robot_file(log)
-    robot = load_robot(path) if path is not None else Robot()
-    source: GeometrySource = "robot-file" if path is not None else "defaults"
-    notes = (DEFAULTS_WARNING,) if source == "defaults" else ()
-    return ResolvedRobot(with_topics(robot, options.topics), path, source, notes)
+    loaded = load_robot_file(path) if path is not None else None
+    robot = loaded.robot if loaded is not None else Robot()
+    written = loaded.keys if loaded is not None else frozenset()
+    file_separation = robot.wheel_separation  # a robot file's wheel_separation, as written
+    yaml, urdf = _ros_values(options, robot)
+    chain: tuple[tuple[GeometrySource, dict[str, Any]], ...] = (
+        ("controller-yaml", yaml),
+        ("urdf", urdf),
+    )
+    sources: dict[str, GeometrySource] = {}
+    for key in GEOMETRY_KEYS:
+        if any(k in written for k in _FILE_KEYS[key]):
+            sources[key] = "robot-file"
+            continue
+        sources[key] = next((name for name, values in chain if key in values), "defaults")
+        if key in _TARGET and sources[key] != "defaults":
+            value = dict(chain)[sources[key]][key]
+            robot = _set_key(robot, _TARGET[key], value)
+    if sources["wheelbase"] != "defaults" and "wheelbase" not in written:
+        raw = (
+            file_separation
+            if sources["wheelbase"] == "robot-file"
+            else dict(chain)[sources["wheelbase"]]["wheelbase"]
+        )
+        robot = replace(robot, wheelbase=raw * robot.wheel_separation_multiplier)
+    geometry = [sources["wheelbase"], sources["wheel_diameter"]]
+    source = min(geometry, key=GEOMETRY_SOURCES.index)
+    notes: tuple[str, ...] = ()
+    if source == "defaults":
+        notes = (DEFAULTS_WARNING,)
+    elif "defaults" in geometry:
+        key = "wheelbase" if sources["wheelbase"] == "defaults" else "wheel_diameter"
+        default = getattr(_D, key)
+        notes = (f"no {key} given (robot file, --controller-yaml or --urdf): using {default:g} m",)
+    keys = tuple((k, sources[k]) for k in GEOMETRY_KEYS)
+    return ResolvedRobot(with_topics(robot, options.topics), path, source, notes, keys)

@@ -3,6 +3,15 @@
 All values SI. Every key is optional (defaults describe a LabMate-like robot); an unknown
 key is an error that suggests the closest valid one. :func:`robot_yaml` writes a file with
 every key documented by a comment, which :func:`load_robot` reads back.
+
+The file also takes ``diff_drive_controller``'s names (:data:`ROS_KEYS`): ``wheel_separation``
+(``wheelbase = wheel_separation * wheel_separation_multiplier``, the effective track the
+controller's odometry uses), ``wheel_radius`` (``wheel_diameter = 2 r``),
+``left_wheel_radius_multiplier`` / ``right_wheel_radius_multiplier`` (the gains in force,
+``recorded_gains.c_left`` / ``c_right``) and ``left_wheel_names`` / ``right_wheel_names`` (a
+name or a list, the first is the JointState joint: ``wheels.left_joint`` / ``right_joint``).
+Giving a key in both spellings (a radius and a diameter, a separation and a wheelbase) is an
+error. :func:`load_robot_file` also says which keys the file set.
 """
 
 from __future__ import annotations
@@ -19,6 +28,7 @@ from typing import Any
 from formats.errors import RobotFileError
 
 __all__ = [
+    "ROS_KEYS",
     "AdaptationParams",
     "CrossCouplingParams",
     "DriveParams",
@@ -28,11 +38,14 @@ __all__ = [
     "PoseParams",
     "RecordedGains",
     "Robot",
+    "RobotFile",
     "SonarParams",
     "TopicsParams",
     "WheelsParams",
     "load_robot",
+    "load_robot_file",
     "parse_robot",
+    "parse_robot_keys",
     "robot_yaml",
 ]
 
@@ -152,7 +165,12 @@ class PoseParams:
 class WheelsParams:
     """Where the wheel encoders are in ROS logs."""
 
-    joint_states_topic: str | None = _f(None, "sensor_msgs/JointState topic with the wheels")
+    joint_states_topic: str | None = _f(
+        None, "sensor_msgs/JointState topic with the wheels (or nav_msgs/Odometry to rebuild them)"
+    )
+    odometry_topic: str | None = _f(
+        None, "nav_msgs/Odometry wheel odometry to rebuild the wheels from (no JointState)"
+    )
     left_joint: str | None = _f(None, "name of the left wheel joint")
     right_joint: str | None = _f(None, "name of the right wheel joint")
 
@@ -191,8 +209,13 @@ class RecordedGains:
 class Robot:
     """A robot description; all lengths in m, times in s."""
 
-    wheelbase: float = _f(0.52, "nominal distance between the wheel contact points, m", _POSITIVE)
+    wheelbase: float = _f(
+        0.52, "nominal (effective) distance between the wheel contact points, m", _POSITIVE
+    )
     wheel_diameter: float = _f(0.152, "nominal wheel diameter, m", _POSITIVE)
+    wheel_separation_multiplier: float = _f(
+        1.0, "diff_drive_controller wheel_separation_multiplier (already in wheelbase)", _POSITIVE
+    )
     encoder_counts_per_rev: int = _f(2000, "encoder counts per wheel revolution", _POSITIVE)
     encoder_bits: int | None = _f(
         None, "encoder counter width, bits (null: counts never wrap)", _POSITIVE
@@ -209,6 +232,11 @@ class Robot:
     topics: TopicsParams = _section(TopicsParams, "other topics in ROS logs")
     adaptation: AdaptationParams = _section(AdaptationParams, "adaptation law")
     recorded_gains: RecordedGains = _section(RecordedGains, "gains in force when recorded")
+
+    @property
+    def wheel_separation(self) -> float:
+        """The controller's ``wheel_separation`` (m): ``wheelbase`` without its multiplier."""
+        return self.wheelbase / self.wheel_separation_multiplier
 
     @property
     def encoder_gain(self) -> float:
@@ -280,13 +308,85 @@ def _build(cls: type, data: Any, source: str, prefix: str) -> Any:
     return cls(**values)
 
 
+ROS_KEYS: dict[str, str] = {
+    "wheel_separation": "wheelbase",
+    "wheel_radius": "wheel_diameter",
+    "left_wheel_radius_multiplier": "recorded_gains.c_left",
+    "right_wheel_radius_multiplier": "recorded_gains.c_right",
+    "left_wheel_names": "wheels.left_joint",
+    "right_wheel_names": "wheels.right_joint",
+}
+"""``diff_drive_controller`` parameter names a robot file may use, and the key each sets."""
+
+
+def _number(value: Any, where: str) -> float:
+    number = _coerce(value, float, where)
+    _check(number, {"check": _POSITIVE}, where)
+    return float(number)
+
+
+def _joint_name(value: Any, where: str) -> str:
+    names = value if isinstance(value, list) else [value]
+    if not names or not all(isinstance(n, str) and n.strip() for n in names):
+        raise RobotFileError(f"{where}: expected a joint name or a list of names, got {value!r}")
+    return str(names[0]).strip()
+
+
+def _ros_names(data: dict[Any, Any], source: str) -> dict[Any, Any]:
+    """``data`` with the ROS names of :data:`ROS_KEYS` turned into the tool's keys."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for ros, key in ROS_KEYS.items():
+        if ros not in out:
+            continue
+        value = out.pop(ros)
+        head, _, rest = key.partition(".")
+        section = out.setdefault(head, {}) if rest else out
+        if not isinstance(section, dict):
+            continue  # _build says the section must be a mapping
+        if (rest or head) in section:
+            raise RobotFileError(
+                f"{source}: both {ros} and {key} are given; they set the same value, keep one"
+            )
+        where = f"{source}: {ros}"
+        if ros == "wheel_separation":
+            multiplier = out.get("wheel_separation_multiplier", 1.0)
+            factor = _number(multiplier, f"{source}: wheel_separation_multiplier")
+            section[head] = _number(value, where) * factor
+        elif ros == "wheel_radius":
+            section[head] = 2.0 * _number(value, where)
+        elif ros.endswith("_names"):
+            section[rest] = _joint_name(value, where)
+        else:
+            section[rest] = _number(value, where)
+    return out
+
+
+def parse_robot_keys(data: Any, source: str = "robot description") -> tuple[Robot, frozenset[str]]:
+    """:func:`parse_robot`, and the dotted keys the data set as written (ROS names kept).
+
+    Raises:
+        RobotFileError: As :func:`parse_robot`.
+    """
+    keys: set[str] = set()
+    if isinstance(data, dict):
+        for key, value in data.items():
+            if isinstance(value, dict) and key not in ROS_KEYS:
+                keys.update(f"{key}.{inner}" for inner in value)
+            else:
+                keys.add(str(key))
+    return parse_robot(data, source), frozenset(keys)
+
+
 def parse_robot(data: Any, source: str = "robot description") -> Robot:
     """Build a :class:`Robot` from parsed YAML data (a mapping; None means all defaults).
 
     Raises:
-        RobotFileError: Unknown key, wrong type or out-of-range value; the message names the
-            source, the key and what is expected.
+        RobotFileError: Unknown key, wrong type or out-of-range value, or a key given in its
+            ROS name and the tool's both; the message names the source, the key and what is
+            expected.
     """
+    if isinstance(data, dict):
+        data = _ros_names(data, source)
     robot: Robot = _build(Robot, {} if data is None else data, source, "")
     s = robot.sonar
     if s.min_range >= s.max_range:
@@ -309,8 +409,32 @@ def parse_robot(data: Any, source: str = "robot description") -> Robot:
     return robot
 
 
+@dataclass(frozen=True)
+class RobotFile:
+    """A robot file as read.
+
+    Attributes:
+        robot: The description (defaults for the keys it does not set).
+        path: The file.
+        keys: The dotted keys it sets, as written (``wheel_radius``, ``heading.topic``, ...).
+    """
+
+    robot: Robot
+    path: Path
+    keys: frozenset[str]
+
+
 def load_robot(path: Path) -> Robot:
     """Read and validate a robot description YAML file.
+
+    Raises:
+        RobotFileError: Unreadable file, invalid YAML or invalid content.
+    """
+    return load_robot_file(path).robot
+
+
+def load_robot_file(path: Path) -> RobotFile:
+    """Read and validate a robot description YAML file, with the keys it sets.
 
     Raises:
         RobotFileError: Unreadable file, invalid YAML or invalid content.
@@ -326,7 +450,8 @@ def load_robot(path: Path) -> Robot:
         data = YAML(typ="safe", pure=True).load(text)
     except YAMLError as err:
         raise RobotFileError(f"{path}: invalid YAML: {str(err).splitlines()[0]}") from err
-    return parse_robot(data, str(path))
+    robot, keys = parse_robot_keys(data, str(path))
+    return RobotFile(robot, path, keys)
 
 
 def _scalar(value: Any) -> str:

@@ -1,8 +1,9 @@
 # Sample robot: a LabMate-like differential-drive robot (paper section 6.2).
 # Every key is optional; the values shown are the defaults.
 # diffdrive-calib robot description; all values SI (m, s, rad).
-wheelbase: 0.52                     # nominal distance between the wheel contact points, m
+wheelbase: 0.52                     # nominal (effective) distance between the wheel contact points, m
 wheel_diameter: 0.152               # nominal wheel diameter, m
+wheel_separation_multiplier: 1.0    # diff_drive_controller wheel_separation_multiplier (already in wheelbase)
 encoder_counts_per_rev: 2000        # encoder counts per wheel revolution
 encoder_bits: null                  # encoder counter width, bits (null: counts never wrap)
 control_period: 0.01                # drive control period T, s
@@ -47,7 +48,8 @@ pose:  # external pose reference
   use_position: false               # the position is usable (fixes the absolute scale)
   position_sigma: null              # position noise, m (null: estimated from the residuals)
 wheels:  # wheel encoders in ROS logs
-  joint_states_topic: null          # sensor_msgs/JointState topic with the wheels
+  joint_states_topic: null          # sensor_msgs/JointState topic with the wheels (or nav_msgs/Odometry to rebuild them)
+  odometry_topic: null              # nav_msgs/Odometry wheel odometry to rebuild the wheels from (no JointState)
   left_joint: null                  # name of the left wheel joint
   right_joint: null                 # name of the right wheel joint
 topics:  # other topics in ROS logs
