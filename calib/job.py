@@ -24,6 +24,8 @@ from calib.robot_config import resolve_robot
 from calib.sources import NoHeadingSourceError, absolute_measurements
 from formats.absolute import AbsoluteSeries
 from formats.gains import GainFile, write_gains
+from formats.multipliers import Multipliers
+from formats.odom_wheels import corrected_multipliers, wheel_source
 from formats.robot import Robot
 from formats.run import RunLog
 
@@ -93,6 +95,7 @@ class EstimateOutcome:
             ignored columns, unchecked chunks), each naming the file.
         sources: ``(file name, sha256)`` of every log.
         compared: Whether several methods were asked for (``all``).
+        mapping: The first log's topic mapping (``RunMetadata.mapping``; empty for CSV).
     """
 
     results: tuple[MethodResult, ...]
@@ -107,6 +110,7 @@ class EstimateOutcome:
     read_warnings: tuple[str, ...] = ()
     sources: tuple[tuple[str, str], ...] = ()
     compared: bool = False
+    mapping: tuple[tuple[str, str, str], ...] = ()
 
     @property
     def estimate(self) -> Estimate | None:
@@ -164,7 +168,22 @@ class EstimateOutcome:
             "robot_file": str(self.robot_path) if self.robot_path else None,
             "heading_topic": self.robot.heading.topic,
             "output": str(self.written) if self.written else None,
+            **self.wheel_summary(r),
         }
+
+    def wheel_summary(self, r: MethodResult) -> dict[str, Any]:
+        """``wheel_source``, and for wheels rebuilt from odometry ``controller_multipliers``."""
+        g, source = self.robot.recorded_gains, wheel_source(self.mapping)
+        out: dict[str, Any] = {"wheel_source": source}
+        if source == "odometry":
+            current = Multipliers(g.c_left, g.c_right, self.robot.wheel_separation_multiplier)
+            new = corrected_multipliers(r.ratio, current) if math.isfinite(r.ratio) else None
+            out["controller_multipliers"] = (
+                {"left": new.left, "right": new.right, "separation": new.separation}
+                if new is not None
+                else None
+            )
+        return out
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary: the chosen method's, or with ``all`` the comparison."""
@@ -313,6 +332,8 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
     else:
         names = (job.method,)
     results = run_methods(names, runs, robots, law=job.law, gamma=job.gamma)
+    if wheel_source(runs[0].metadata.mapping) == "odometry":
+        results = tuple(_odometry_verdict(r, robot) for r in results)
     chosen, why = recommend(results) if job.method == "all" else (results[0], "")
     sources = tuple(
         (log.name, run.metadata.sha256 or "") for log, run in zip(job.logs, runs, strict=True)
@@ -360,7 +381,36 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
         read_warnings=read_notes,
         sources=sources,
         compared=job.method == "all",
+        mapping=runs[0].metadata.mapping,
     )
+
+
+ODOMETRY_SEPARATION_TOLERANCE = 0.25
+"""Largest relative difference between the estimated wheelbase and the separation the
+controller's odometry used, for wheels rebuilt from that odometry."""
+
+
+def _odometry_verdict(r: MethodResult, robot: Robot) -> MethodResult:
+    """Refuse an estimate from odometry whose heading disagrees with the controller's track.
+
+    Wheels rebuilt from a controller's odometry turn exactly as its odometry does: an
+    estimated wheelbase far from the separation it used means the heading reference turns at
+    another rate than that odometry (a wrong separation or multiplier, or a reference that
+    is not what it seems), and a ratio fitted against it is not to be trusted.
+    """
+    if not r.converged or r.wheelbase is None:
+        return r
+    factor = r.wheelbase / robot.wheelbase
+    if abs(factor - 1.0) <= ODOMETRY_SEPARATION_TOLERANCE:
+        return r
+    reason = (
+        f"the heading reference turns {1 / factor:.3g} times as fast as the wheel odometry "
+        f"(estimated wheelbase {r.wheelbase:.4g} m, the controller's separation "
+        f"{robot.wheelbase:.4g} m with its multiplier): the wheels rebuilt from that odometry "
+        "do not describe this robot's turns; check wheel_separation and "
+        "wheel_separation_multiplier, and the heading reference"
+    )
+    return replace(r, converged=False, reason=reason, failed_test="odometry_separation")
 
 
 def _series(run: RunLog, robot: Robot) -> AbsoluteSeries | None:

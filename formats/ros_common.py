@@ -33,8 +33,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from formats.counters import unwrap_counts
-from formats.errors import RunModelError, UnknownColumnWarning
+from formats.errors import LogFormatError, RunModelError, UnknownColumnWarning
 from formats.heading_topics import HeadingSeries
+from formats.odom_wheels import geometry_of, wheel_angles
 from formats.run import FloatArray, IntArray, RunLog, RunMetadata, SonarChannel
 from formats.topic_map import (
     HEADING_TYPES,
@@ -138,6 +139,8 @@ class RunAccumulator:
         self.roles = mapping.roles()
         self.counts: dict[str, int] = dict.fromkeys(self.roles, 0)
         self.joints = _Series(4)  # positions and velocities (NaN when absent)
+        self.twist = _Series(2)  # wheel odometry (v, omega) when the wheels are rebuilt
+        self.from_odometry = mapping.wheel_source == "odometry"
         self.sonar = {"sonar_front": _Series(1), "sonar_rear": _Series(1)}
         self.cmd, self.gains = _Series(2), _Series(2)
         self.truth, self.odometry = _Series(3), _Series(3)
@@ -168,7 +171,10 @@ class RunAccumulator:
         role = self.roles[topic]
         self.counts[topic] += 1
         stamp = _stamp(message, log_ns)
-        if role == "wheels":
+        if role == "wheels" and self.from_odometry:
+            twist = message.twist.twist
+            self.twist.add(stamp, float(twist.linear.x), float(twist.angular.z))
+        elif role == "wheels":
             self._add_joints(stamp, message)
         elif role in self.sonar:
             value = float(message.range)
@@ -224,13 +230,43 @@ class RunAccumulator:
             float(vel[j]) if have_vel else math.nan,
         )
 
-    def finish(self, fmt: str, sha256: str | None) -> RunLog:
-        """Assemble the canonical run.
+    def _odometry_ticks(self) -> tuple[IntArray, IntArray]:
+        """Times and counts of the wheel angles rebuilt from the odometry twist."""
+        path, topic = self.path, self.mapping.wheels
+        t, twist = self.twist.arrays()
+        finite = np.all(np.isfinite(twist), axis=1)
+        if not np.all(finite):
+            warnings.warn(
+                f"{path}: topic {topic}: skipped {int(np.count_nonzero(~finite))} odometry "
+                "messages with a non-finite twist",
+                UnknownColumnWarning,
+                stacklevel=3,
+            )
+            t, twist = t[finite], twist[finite]
+        order = np.argsort(t, kind="stable")
+        keep = np.concatenate([[True], np.diff(t[order]) > 0])
+        if not np.all(keep):
+            warnings.warn(
+                f"{path}: topic {topic} stamps repeat; dropped {int(np.count_nonzero(~keep))} "
+                "repeated stamps",
+                UnknownColumnWarning,
+                stacklevel=3,
+            )
+        order = order[keep]
+        t, twist = t[order], twist[order]
+        if t.size < 2:
+            raise log_error(
+                path, f"topic {topic}: {t.size} usable odometry messages; need at least 2"
+            )
+        try:
+            angles = wheel_angles(t, twist[:, 0], twist[:, 1], geometry_of(self.robot))
+        except (LogFormatError, ValueError) as err:
+            raise log_error(path, f"topic {topic}: {err}") from err
+        scale = self.robot.encoder_counts_per_rev / (2.0 * math.pi)
+        return t, np.round(angles * scale).astype(np.int64)
 
-        Raises:
-            LogFormatError: No wheel samples, or wheel samples with neither positions nor
-                velocities.
-        """
+    def _joint_ticks(self) -> tuple[IntArray, IntArray]:
+        """Times and counts of the wheel joints."""
         path, robot = self.path, self.robot
         t, joints = self.joints.arrays()
         if t.size == 0:
@@ -245,7 +281,7 @@ class RunAccumulator:
                 f"{path}: topic {self.mapping.wheels}: skipped {self.skipped} messages without "
                 "both wheel joints or with NaN positions",
                 UnknownColumnWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
         order = np.argsort(t, kind="stable")
         if np.any(np.diff(t) <= 0):
@@ -254,7 +290,7 @@ class RunAccumulator:
                 f"{path}: topic {self.mapping.wheels} stamps are not strictly increasing; "
                 f"sorted and dropped {int(np.count_nonzero(~keep))} repeated stamps",
                 UnknownColumnWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
             order = order[keep]
         t, joints = t[order], joints[order]
@@ -265,7 +301,7 @@ class RunAccumulator:
                 f"{path}: topic {self.mapping.wheels}: {int(np.count_nonzero(~with_pos))} "
                 "messages without wheel positions dropped",
                 UnknownColumnWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
             t, joints = t[with_pos], joints[with_pos]
         if np.all(np.isfinite(joints[:, :2])):
@@ -276,7 +312,7 @@ class RunAccumulator:
             warnings.warn(
                 f"{path}: topic {self.mapping.wheels} has no positions; integrating velocities",
                 UnknownColumnWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
             dt = np.diff(t) * 1e-9
             steps = 0.5 * (joints[1:, 2:] + joints[:-1, 2:]) * dt[:, None]
@@ -284,6 +320,20 @@ class RunAccumulator:
             ticks = np.round(angle * scale).astype(np.int64)
         else:
             raise log_error(path, f"topic {self.mapping.wheels}: wheel joints without positions")
+        return t, ticks
+
+    def finish(self, fmt: str, sha256: str | None) -> RunLog:
+        """Assemble the canonical run.
+
+        Raises:
+            LogFormatError: No wheel samples, or wheel samples with neither positions nor
+                velocities.
+        """
+        path, robot = self.path, self.robot
+        if self.from_odometry:
+            t, ticks = self._odometry_ticks()
+        else:
+            t, ticks = self._joint_ticks()
         channels = []
         for role in ("sonar_front", "sonar_rear"):
             st, sv = self.sonar[role].arrays()

@@ -87,6 +87,9 @@ class TopicMap:
         heading: Heading-reference topic (LaserScan, Imu, PoseStamped or Odometry), if any.
         heading_type: Its message type (``pkg/msg/Type``), with ``heading``.
         reasons: Why each role got its topic.
+        wheel_source: ``joint_states`` (``wheels`` is a JointState topic) or ``odometry``
+            (``wheels`` is a ``nav_msgs/Odometry`` topic whose twist the wheel angles are
+            rebuilt from, :mod:`formats.odom_wheels`; the joints are then empty).
     """
 
     wheels: str
@@ -101,10 +104,14 @@ class TopicMap:
     heading: str | None = None
     heading_type: str | None = None
     reasons: Mapping[str, str] = field(default_factory=dict)
+    wheel_source: str = "joint_states"
 
     def describe(self) -> tuple[tuple[str, str, str], ...]:
-        """``(role, topic, why)`` per mapped role, plus the wheel joints."""
+        """``(role, topic, why)`` per mapped role, plus the wheel joints (or wheel source)."""
         rows = [(role, topic, self.reasons.get(role, "")) for topic, role in self.roles().items()]
+        if self.wheel_source == "odometry":
+            rows.append(("wheel source", "odometry", self.reasons.get("wheel_source", "")))
+            return tuple(rows)
         joints = f"{self.left_joint}, {self.right_joint}"
         rows.append(("wheel joints", joints, self.reasons.get("joints", "")))
         return tuple(rows)

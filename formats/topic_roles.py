@@ -130,7 +130,7 @@ def _sonars(
 
 
 def _optional(
-    path: Path, topics: Sequence[TopicInfo], robot: Robot, heading: str | None
+    path: Path, topics: Sequence[TopicInfo], robot: Robot, heading: str | None, wheels: str
 ) -> tuple[dict[str, str | None], dict[str, str]]:
     """Commands, gains, ground truth and odometry topics (None when absent or ambiguous)."""
     by_name = {t.name: t for t in topics}
@@ -146,15 +146,19 @@ def _optional(
         if configured is not None:
             optional[role] = configured_topic(path, by_name, configured, f"topics.{role}", types)
             reasons[role] = f"robot file topics.{role}"
-            if configured == heading:
+            if configured in (heading, wheels):
+                what = "the heading reference (heading.topic, --heading)"
                 raise log_error(
                     path,
                     f"topic {configured} is named both by robot file key topics.{role} and as "
-                    "the heading reference (heading.topic, --heading); one topic plays one role",
+                    f"{what if configured == heading else 'the wheel source'}; one topic plays "
+                    "one role",
                 )
             continue
         candidates = [
-            t for t in topics if t.msgtype in types and t.count > 0 and t.name != heading
+            t
+            for t in topics
+            if t.msgtype in types and t.count > 0 and t.name not in (heading, wheels)
         ]
         of_type = len(candidates)
         hint = _NAME_HINTS.get(role)
@@ -185,6 +189,90 @@ def _optional(
     return optional, reasons
 
 
+def _says_wheel_odometry(name: str, frame: str) -> bool:
+    """Whether an Odometry topic's name (or frame_id) says it is a wheel controller's."""
+    low = name.lower().strip("/")
+    if any(word in low for word in _NOT_WHEEL_ODOMETRY):
+        return False
+    parts = low.split("/")
+    if low == "odom" or ("wheel" in parts[-1] and "odom" in parts[-1]):
+        return True
+    controller = len(parts) > 1 and ("controller" in parts[-2] or "wheel" in parts[-2])
+    if parts[-1] in ("odom", "odometry") and controller:
+        return True
+    return "wheel" in frame.lower()
+
+
+def _wheel_topic(
+    path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: Peek, reasons: dict[str, str]
+) -> tuple[str, str]:
+    """The wheel source topic and its kind (``joint_states`` or ``odometry``).
+
+    Raises:
+        LogFormatError: A configured topic missing or mistyped, several JointState topics.
+        NoWheelSourceError: No JointState topic and no Odometry topic that can stand in.
+    """
+    by_name = {t.name: t for t in topics}
+    heading = robot.heading.topic
+    named = robot.wheels.odometry_topic
+    if named is not None:
+        configured_topic(path, by_name, named, "wheels.odometry_topic", (ODOMETRY,))
+        reasons["wheels"] = "robot file wheels.odometry_topic"
+        reasons["wheel_source"] = _rebuilt(robot, named)
+        return named, "odometry"
+    wheels = robot.wheels.joint_states_topic
+    if wheels is not None:
+        key = "wheels.joint_states_topic"
+        configured_topic(path, by_name, wheels, key, (JOINT_STATE, ODOMETRY))
+        reasons["wheels"] = f"robot file {key}"
+        if by_name[wheels].msgtype == ODOMETRY:
+            reasons["wheel_source"] = _rebuilt(robot, wheels)
+            return wheels, "odometry"
+        return wheels, "joint_states"
+    candidates = [t for t in topics if t.msgtype == JOINT_STATE and t.count > 0]
+    if len(candidates) == 1:
+        reasons["wheels"] = "the only sensor_msgs/JointState topic"
+        return candidates[0].name, "joint_states"
+    if candidates:
+        raise LogFormatError(
+            f"{path}: found {len(candidates)} sensor_msgs/JointState topics (topics: "
+            f"{topic_listing(candidates)}); set robot file key wheels.joint_states_topic to "
+            "the JointState topic with the wheel joints",
+        )
+    odometry = [t for t in topics if t.msgtype == ODOMETRY and t.count > 0 and t.name != heading]
+    telling = [t for t in odometry if _says_wheel_odometry(t.name, _frame_id(peek(t.name)))]
+    if len(telling) == 1:
+        name = telling[0].name
+        reasons["wheels"] = (
+            "no JointState topic; the only nav_msgs/Odometry topic whose name or frame says "
+            "wheel odometry"
+        )
+        reasons["wheel_source"] = _rebuilt(robot, name)
+        return name, "odometry"
+    found = (
+        f"{len(telling)} Odometry topics that look like wheel odometry ({topic_listing(telling)})"
+        if telling
+        else f"no wheel Odometry topic among {topic_listing(odometry)}"
+        if odometry
+        else "no Odometry topic either"
+    )
+    raise NoWheelSourceError(
+        f"{path}: found 0 sensor_msgs/JointState topics and {found} (topics: "
+        f"{topic_listing(topics)}); set robot file key wheels.joint_states_topic to the "
+        "JointState topic with the wheel joints, or wheels.odometry_topic to the wheel "
+        "controller's nav_msgs/Odometry topic",
+    )
+
+
+def _rebuilt(robot: Robot, topic: str) -> str:
+    g = robot.recorded_gains
+    return (
+        f"wheel angles rebuilt from the twist of {topic} with separation {robot.wheelbase:.6g} m "
+        f"(multiplier included), wheel radius {robot.wheel_diameter / 2:.6g} m, radius "
+        f"multipliers {g.c_left:.6g}, {g.c_right:.6g}"
+    )
+
+
 def resolve_topics(path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: Peek) -> TopicMap:
     """Map topics to roles from the robot file, or detect them when unambiguous.
 
@@ -205,31 +293,17 @@ def resolve_topics(path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: 
             "sonars, keys sonar.front_topic and sonar.rear_topic, or a LaserScan, Imu, "
             "PoseStamped or Odometry topic, key heading.topic)",
         )
-    by_name = {t.name: t for t in topics}
     reasons: dict[str, str] = {}
-
-    wheels = robot.wheels.joint_states_topic
-    if wheels is not None:
-        configured_topic(path, by_name, wheels, "wheels.joint_states_topic", (JOINT_STATE,))
-        reasons["wheels"] = "robot file wheels.joint_states_topic"
+    wheels, source = _wheel_topic(path, topics, robot, peek, reasons)
+    if source == "odometry":
+        left = right = ""
     else:
-        candidates = [t for t in topics if t.msgtype == JOINT_STATE and t.count > 0]
-        if len(candidates) != 1:
-            shown = candidates or topics
-            cls = NoWheelSourceError if not candidates else LogFormatError
-            raise cls(
-                f"{path}: found {len(candidates)} sensor_msgs/JointState topics (topics: "
-                f"{topic_listing(shown)}); set robot file key wheels.joint_states_topic to the "
-                "JointState topic with the wheel joints",
-            )
-        wheels = candidates[0].name
-        reasons["wheels"] = "the only sensor_msgs/JointState topic"
-    left, right = _pick_joints(path, wheels, joint_names(peek(wheels)), robot)
-    reasons["joints"] = (
-        "robot file wheels.left_joint/right_joint"
-        if robot.wheels.left_joint and robot.wheels.right_joint
-        else "joint names containing 'left' and 'right'"
-    )
+        left, right = _pick_joints(path, wheels, joint_names(peek(wheels)), robot)
+        reasons["joints"] = (
+            "robot file wheels.left_joint/right_joint"
+            if robot.wheels.left_joint and robot.wheels.right_joint
+            else "joint names containing 'left' and 'right'"
+        )
 
     sonars = bool(robot.sonar.front_topic or robot.sonar.rear_topic) or any(
         t.msgtype == RANGE and t.count > 0 for t in topics
@@ -238,9 +312,16 @@ def resolve_topics(path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: 
     if heading is not None:
         reasons["heading"] = heading[2]
     sonar = _sonars(path, topics, robot, peek, reasons, required=heading is None)
-    optional, more = _optional(path, topics, robot, heading[0] if heading else None)
+    if heading is not None and heading[0] == wheels:
+        raise log_error(
+            path,
+            f"topic {wheels} is both the wheel source and the heading reference (heading.topic,"
+            " --heading): the wheels would be calibrated against themselves",
+        )
+    optional, more = _optional(path, topics, robot, heading[0] if heading else None, wheels)
     reasons.update(more)
     return TopicMap(
+        wheel_source=source,
         wheels=wheels,
         left_joint=left,
         right_joint=right,
@@ -255,6 +336,12 @@ def resolve_topics(path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: 
         reasons=reasons,
     )
 
+
+_NOT_WHEEL_ODOMETRY = (
+    "filtered", "ekf", "ukf", "fused", "gps", "global", "truth", "ground", "mocap", "visual",
+    "lidar", "laser", "icp", "slam", "reference",
+)  # fmt: skip
+"""Words in an Odometry topic's name that say it is not a wheel controller's odometry."""
 
 _NAME_HINTS = {"gains": ("gain",), "ground_truth": ("truth", "ground", "mocap")}
 """Without a robot-file key these roles need a telling topic name: Float64MultiArray and
