@@ -197,7 +197,7 @@ def _says_wheel_odometry(name: str, frame: str) -> bool:
     parts = low.split("/")
     if low == "odom" or ("wheel" in parts[-1] and "odom" in parts[-1]):
         return True
-    controller = len(parts) > 1 and ("controller" in parts[-2] or "wheel" in parts[-2])
+    controller = len(parts) > 1 and any(w in parts[-2] for w in _WHEEL_CONTROLLER)
     if parts[-1] in ("odom", "odometry") and controller:
         return True
     return "wheel" in frame.lower()
@@ -254,6 +254,8 @@ def _wheel_topic(
         if telling
         else f"no wheel Odometry topic among {topic_listing(odometry)}"
         if odometry
+        else f"no Odometry topic other than the heading reference {heading}"
+        if heading in by_name and by_name[heading].msgtype == ODOMETRY
         else "no Odometry topic either"
     )
     raise NoWheelSourceError(
@@ -336,6 +338,10 @@ def resolve_topics(path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: 
         reasons=reasons,
     )
 
+
+_WHEEL_CONTROLLER = ("cont", "wheel", "diff", "drive")
+"""Words in the namespace of an ``odom`` topic that say a wheel controller publishes it
+(``/husky_velocity_controller/odom``, ``/diff_cont/odom``, ``/diff_drive/odom``)."""
 
 _NOT_WHEEL_ODOMETRY = (
     "filtered", "ekf", "ukf", "fused", "gps", "global", "truth", "ground", "mocap", "visual",
