@@ -48,7 +48,17 @@ from calib.planning import (
 from calib.plans import Plan, plan
 from calib.replaying import VariantReplay, replay_variants
 from calib.report import Report, build_report
-from calib.robot_config import find_robot_file, resolve_robot, robot_from_sim, sim_config
+from calib.robot_config import (
+    DEFAULTS_WARNING,
+    GEOMETRY_KEYS,
+    ResolvedRobot,
+    RobotOptions,
+    find_robot_file,
+    resolve,
+    resolve_robot,
+    robot_from_sim,
+    sim_config,
+)
 from calib.simulation import (
     RunSummary,
     SimulationReport,
@@ -72,7 +82,9 @@ __version__ = "0.1.0"
 
 __all__ = [
     "BIAS_REFUSED",
+    "DEFAULTS_WARNING",
     "EXPECTED_ERRORS",
+    "GEOMETRY_KEYS",
     "RATIO_REFUSED",
     "SCALE_POOR",
     "SCALE_REFUSED",
@@ -102,6 +114,8 @@ __all__ = [
     "PlanNoise",
     "PlanningError",
     "Report",
+    "ResolvedRobot",
+    "RobotOptions",
     "RunData",
     "RunDataError",
     "RunSummary",
@@ -144,6 +158,7 @@ __all__ = [
     "ratio_crlb_for",
     "recommend",
     "replay_variants",
+    "resolve",
     "resolve_robot",
     "robot_for",
     "robot_from_sim",

@@ -65,6 +65,12 @@ from formats.mcap_log import (
     read_mcap,
     write_mcap,
 )
+from formats.odom_wheels import (
+    OdometryGeometry,
+    corrected_multipliers,
+    wheel_angles,
+    wheel_source,
+)
 from formats.registry import (
     READERS,
     WRITERS,
@@ -73,6 +79,7 @@ from formats.registry import (
     write_log,
 )
 from formats.robot import (
+    ROS_KEYS,
     AdaptationParams,
     CrossCouplingParams,
     DriveParams,
@@ -82,12 +89,19 @@ from formats.robot import (
     PoseParams,
     RecordedGains,
     Robot,
+    RobotFile,
     SonarParams,
     TopicsParams,
     WheelsParams,
     load_robot,
+    load_robot_file,
     parse_robot,
+    parse_robot_keys,
     robot_yaml,
+)
+from formats.ros_geometry import (
+    ControllerGeometry,
+    load_controller_geometry,
 )
 from formats.ros_write import (
     HEADING_DEFAULTS,
@@ -100,6 +114,10 @@ from formats.run import (
 from formats.topic_map import (
     HEADING_TYPES,
 )
+from formats.urdf import (
+    UrdfGeometry,
+    load_urdf_geometry,
+)
 
 __all__ = [
     "CSV_COLUMNS",
@@ -110,9 +128,11 @@ __all__ = [
     "MULTIPLIER_KEYS",
     "READERS",
     "ROS1_RANGE",
+    "ROS_KEYS",
     "WRITERS",
     "AbsoluteSeries",
     "AdaptationParams",
+    "ControllerGeometry",
     "CrossCouplingParams",
     "DamagedLogWarning",
     "DriveParams",
@@ -128,12 +148,14 @@ __all__ = [
     "LogInspection",
     "Multipliers",
     "NoWheelSourceError",
+    "OdometryGeometry",
     "OutputError",
     "PoseChannel",
     "PoseParams",
     "ReadLimits",
     "RecordedGains",
     "Robot",
+    "RobotFile",
     "RobotFileError",
     "RunLog",
     "RunMetadata",
@@ -144,15 +166,21 @@ __all__ = [
     "TopicSummary",
     "TopicsParams",
     "UnknownColumnWarning",
+    "UrdfGeometry",
     "WheelsParams",
     "atomic_write",
     "checkpointed",
+    "corrected_multipliers",
     "detect_format",
     "export_text",
     "inspect_log",
+    "load_controller_geometry",
     "load_robot",
+    "load_robot_file",
+    "load_urdf_geometry",
     "multipliers",
     "parse_robot",
+    "parse_robot_keys",
     "read_csv_log",
     "read_gains",
     "read_log",
@@ -164,6 +192,8 @@ __all__ = [
     "sha256_of",
     "unwrap_counts",
     "update_controller_file",
+    "wheel_angles",
+    "wheel_source",
     "write_csv_log",
     "write_gains",
     "write_log",
