@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from formats.errors import RobotFileError
+from formats.robot_ros import ROS_KEYS, ros_names
 
 __all__ = [
     "ROS_KEYS",
@@ -308,59 +309,6 @@ def _build(cls: type, data: Any, source: str, prefix: str) -> Any:
     return cls(**values)
 
 
-ROS_KEYS: dict[str, str] = {
-    "wheel_separation": "wheelbase",
-    "wheel_radius": "wheel_diameter",
-    "left_wheel_radius_multiplier": "recorded_gains.c_left",
-    "right_wheel_radius_multiplier": "recorded_gains.c_right",
-    "left_wheel_names": "wheels.left_joint",
-    "right_wheel_names": "wheels.right_joint",
-}
-"""``diff_drive_controller`` parameter names a robot file may use, and the key each sets."""
-
-
-def _number(value: Any, where: str) -> float:
-    number = _coerce(value, float, where)
-    _check(number, {"check": _POSITIVE}, where)
-    return float(number)
-
-
-def _joint_name(value: Any, where: str) -> str:
-    names = value if isinstance(value, list) else [value]
-    if not names or not all(isinstance(n, str) and n.strip() for n in names):
-        raise RobotFileError(f"{where}: expected a joint name or a list of names, got {value!r}")
-    return str(names[0]).strip()
-
-
-def _ros_names(data: dict[Any, Any], source: str) -> dict[Any, Any]:
-    """``data`` with the ROS names of :data:`ROS_KEYS` turned into the tool's keys."""
-    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
-    for ros, key in ROS_KEYS.items():
-        if ros not in out:
-            continue
-        value = out.pop(ros)
-        head, _, rest = key.partition(".")
-        section = out.setdefault(head, {}) if rest else out
-        if not isinstance(section, dict):
-            continue  # _build says the section must be a mapping
-        if (rest or head) in section:
-            raise RobotFileError(
-                f"{source}: both {ros} and {key} are given; they set the same value, keep one"
-            )
-        where = f"{source}: {ros}"
-        if ros == "wheel_separation":
-            multiplier = out.get("wheel_separation_multiplier", 1.0)
-            factor = _number(multiplier, f"{source}: wheel_separation_multiplier")
-            section[head] = _number(value, where) * factor
-        elif ros == "wheel_radius":
-            section[head] = 2.0 * _number(value, where)
-        elif ros.endswith("_names"):
-            section[rest] = _joint_name(value, where)
-        else:
-            section[rest] = _number(value, where)
-    return out
-
-
 def parse_robot_keys(data: Any, source: str = "robot description") -> tuple[Robot, frozenset[str]]:
     """:func:`parse_robot`, and the dotted keys the data set as written (ROS names kept).
 
@@ -386,7 +334,7 @@ def parse_robot(data: Any, source: str = "robot description") -> Robot:
             expected.
     """
     if isinstance(data, dict):
-        data = _ros_names(data, source)
+        data = ros_names(data, source)
     robot: Robot = _build(Robot, {} if data is None else data, source, "")
     s = robot.sonar
     if s.min_range >= s.max_range:
