@@ -3,7 +3,10 @@
 Roles come from the robot file's topic keys, else are detected when unambiguous (see the
 README's table); :func:`formats.heading_topics.resolve_heading` chooses the heading
 reference. A missing or mistyped configured topic and an ambiguous needed role are errors
-naming the log, the topics and the robot-file key to set.
+naming the log, the topics and the robot-file key to set. Without a wheel JointState topic, a
+wheel controller's ``nav_msgs/Odometry`` stands in (``wheels.odometry_topic``, or the one
+topic whose name says so); its twist is turned into wheel angles by
+:mod:`formats.odom_wheels`.
 """
 
 from __future__ import annotations
@@ -284,8 +287,10 @@ def resolve_topics(path: Path, topics: Sequence[TopicInfo], robot: Robot, peek: 
     can be told apart).
 
     Raises:
-        LogFormatError: Empty log, missing or mistyped configured topic, or an ambiguous
-            mapping; the message names the file, the topics and the robot-file key to set.
+        LogFormatError: Empty log, missing or mistyped configured topic, an ambiguous
+            mapping, or the wheel source named as the heading reference; the message names
+            the file, the topics and the robot-file key to set.
+        NoWheelSourceError: No wheel JointState topic and no Odometry topic to stand in.
     """
     if not topics or sum(t.count for t in topics) == 0:
         raise log_error(
