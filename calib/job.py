@@ -25,6 +25,8 @@ from calib.robot_config import GeometrySource, RobotOptions, resolve
 from calib.sources import NoHeadingSourceError, absolute_measurements
 from formats.absolute import AbsoluteSeries
 from formats.gains import GainFile, write_gains
+from formats.multipliers import Multipliers
+from formats.odom_wheels import corrected_multipliers, wheel_source
 from formats.robot import Robot
 from formats.run import RunLog
 
@@ -98,6 +100,7 @@ class EstimateOutcome:
             :data:`calib.robot_config.GEOMETRY_SOURCES`).
         robot_warnings: What resolving the robot description said (for example that the
             geometry is the built-in defaults), once each.
+        mapping: The first log's topic mapping (``RunMetadata.mapping``; empty for CSV).
     """
 
     results: tuple[MethodResult, ...]
@@ -114,6 +117,7 @@ class EstimateOutcome:
     compared: bool = False
     geometry_source: GeometrySource = "defaults"
     robot_warnings: tuple[str, ...] = ()
+    mapping: tuple[tuple[str, str, str], ...] = ()
 
     @property
     def estimate(self) -> Estimate | None:
@@ -170,6 +174,7 @@ class EstimateOutcome:
             "sources": [{"file": f, "sha256": h} for f, h in self.sources],
             "messages": dict(self.messages),
             **self._provenance(),
+            **self.wheel_summary(r),
         }
 
     def _provenance(self) -> dict[str, Any]:
@@ -179,6 +184,20 @@ class EstimateOutcome:
             "heading_topic": self.robot.heading.topic,
             "output": str(self.written) if self.written else None,
         }
+
+    def wheel_summary(self, r: MethodResult) -> dict[str, Any]:
+        """``wheel_source``, and for wheels rebuilt from odometry ``controller_multipliers``."""
+        g, source = self.robot.recorded_gains, wheel_source(self.mapping)
+        out: dict[str, Any] = {"wheel_source": source}
+        if source == "odometry":
+            current = Multipliers(g.c_left, g.c_right, self.robot.wheel_separation_multiplier)
+            new = corrected_multipliers(r.ratio, current) if math.isfinite(r.ratio) else None
+            out["controller_multipliers"] = (
+                {"left": new.left, "right": new.right, "separation": new.separation}
+                if new is not None
+                else None
+            )
+        return out
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary: the chosen method's, or with ``all`` the comparison.
@@ -333,6 +352,8 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
     else:
         names = (job.method,)
     results = run_methods(names, runs, robots, law=job.law, gamma=job.gamma)
+    if wheel_source(runs[0].metadata.mapping) == "odometry":
+        results = tuple(_odometry_verdict(r, robot) for r in results)
     chosen, why = recommend(results) if job.method == "all" else (results[0], "")
     sources = tuple(
         (log.name, run.metadata.sha256 or "") for log, run in zip(job.logs, runs, strict=True)
@@ -382,7 +403,36 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
         compared=job.method == "all",
         geometry_source=described[0].geometry_source,
         robot_warnings=tuple(dict.fromkeys(w for d in described for w in d.warnings)),
+        mapping=runs[0].metadata.mapping,
     )
+
+
+ODOMETRY_SEPARATION_TOLERANCE = 0.25
+"""Largest relative difference between the estimated wheelbase and the separation the
+controller's odometry used, for wheels rebuilt from that odometry."""
+
+
+def _odometry_verdict(r: MethodResult, robot: Robot) -> MethodResult:
+    """Refuse an estimate from odometry whose heading disagrees with the controller's track.
+
+    Wheels rebuilt from a controller's odometry turn exactly as its odometry does: an
+    estimated wheelbase far from the separation it used means the heading reference turns at
+    another rate than that odometry (a wrong separation or multiplier, or a reference that
+    is not what it seems), and a ratio fitted against it is not to be trusted.
+    """
+    if not r.converged or r.wheelbase is None:
+        return r
+    factor = r.wheelbase / robot.wheelbase
+    if abs(factor - 1.0) <= ODOMETRY_SEPARATION_TOLERANCE:
+        return r
+    reason = (
+        f"the heading reference turns {1 / factor:.3g} times as fast as the wheel odometry "
+        f"(estimated wheelbase {r.wheelbase:.4g} m, the controller's separation "
+        f"{robot.wheelbase:.4g} m with its multiplier): the wheels rebuilt from that odometry "
+        "do not describe this robot's turns; check wheel_separation and "
+        "wheel_separation_multiplier, and the heading reference"
+    )
+    return replace(r, converged=False, reason=reason, failed_test="odometry_separation")
 
 
 def _series(run: RunLog, robot: Robot) -> AbsoluteSeries | None:

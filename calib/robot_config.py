@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, is_dataclass, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Literal
 
 from calib.errors import CalibError, ExitCode
+from calib.geometry_sources import (
+    GEOMETRY_KEYS,
+    GEOMETRY_SOURCES,
+    ROS_COUNTS_PER_REV,
+    GeometrySource,
+    merge_geometry,
+    set_key,
+)
 from formats.robot import (
     AdaptationParams,
     CrossCouplingParams,
@@ -14,6 +21,7 @@ from formats.robot import (
     Robot,
     SonarParams,
     load_robot,
+    load_robot_file,
 )
 from replay.conventional import DriveConfig
 from replay.cross_coupling import CouplingConfig
@@ -24,7 +32,9 @@ from replay.sonar import SonarFilterConfig
 
 __all__ = [
     "DEFAULTS_WARNING",
+    "GEOMETRY_KEYS",
     "GEOMETRY_SOURCES",
+    "ROS_COUNTS_PER_REV",
     "TOPIC_OVERRIDES",
     "GeometrySource",
     "HeadingTopicError",
@@ -206,16 +216,6 @@ def resolve_robot(
     return with_heading(robot, heading), path
 
 
-GeometrySource = Literal["robot-file", "controller-yaml", "urdf", "defaults"]
-"""Where a robot's nominal geometry came from (``geometry_source`` in the JSON)."""
-
-GEOMETRY_SOURCES: tuple[GeometrySource, ...] = (
-    "robot-file",
-    "controller-yaml",
-    "urdf",
-    "defaults",
-)
-
 TOPIC_OVERRIDES: dict[str, str] = {
     "wheels": "wheels.joint_states_topic",
     "heading": "heading.topic",
@@ -240,12 +240,15 @@ class RobotOptions:
         topics: Topic overrides as ``(role, topic)`` pairs, roles from
             :data:`TOPIC_OVERRIDES` (``--wheels-topic``, ``--heading``, ...); they win over
             the robot file's keys.
+        controller: The controller node in ``controller_yaml`` (``--controller NAME``); None:
+            the one node with ``wheel_radius``.
     """
 
     robot_file: Path | None = None
     controller_yaml: Path | None = None
     urdf: Path | None = None
     topics: tuple[tuple[str, str], ...] = ()
+    controller: str | None = None
 
     @property
     def heading(self) -> str | None:
@@ -260,25 +263,24 @@ class ResolvedRobot:
     Attributes:
         robot: The description the command uses (overrides applied).
         path: The robot file read, or None.
-        geometry_source: Where the nominal geometry (wheelbase, wheel diameter) came from.
+        geometry_source: Where the nominal geometry (wheelbase, wheel diameter) came from:
+            the highest-precedence source that gave either of them (``defaults`` when none
+            did); ``geometry_keys`` says it per key.
         warnings: What the caller must tell the user (for example that the geometry is the
             built-in defaults).
+        geometry_keys: ``(key, source)`` for every key of :data:`GEOMETRY_KEYS`.
     """
 
     robot: Robot
     path: Path | None
     geometry_source: GeometrySource
     warnings: tuple[str, ...] = ()
+    geometry_keys: tuple[tuple[str, GeometrySource], ...] = ()
 
-
-def _set_key(robot: Robot, key: str, value: Any) -> Robot:
-    """``robot`` with the dotted robot-file ``key`` (``section.name``) set to ``value``."""
-    head, _, rest = key.partition(".")
-    section: Any = getattr(robot, head)
-    if not is_dataclass(section) or rest not in {f.name for f in fields(section)}:
-        raise ValueError(f"no robot-file key {key}")  # a programming error, not a user's
-    changed: Any = replace(section, **{rest: value})  # type: ignore[type-var]
-    return replace(robot, **{head: changed})
+    @property
+    def key_sources(self) -> dict[str, GeometrySource]:
+        """``geometry_keys`` as a mapping."""
+        return dict(self.geometry_keys)
 
 
 def with_topics(robot: Robot, topics: tuple[tuple[str, str], ...]) -> Robot:
@@ -293,7 +295,7 @@ def with_topics(robot: Robot, topics: tuple[tuple[str, str], ...]) -> Robot:
         if not topic.strip():
             flag = "--heading" if role == "heading" else f"--{role.replace('_', '-')}-topic"
             raise HeadingTopicError(f"{flag}: the topic name is empty")
-        robot = _set_key(robot, TOPIC_OVERRIDES[role], topic.strip())
+        robot = set_key(robot, TOPIC_OVERRIDES[role], topic.strip())
     return robot
 
 
@@ -309,18 +311,39 @@ DEFAULTS_WARNING = (
 def resolve(log: Path, options: RobotOptions) -> ResolvedRobot:
     """The robot description a command on ``log`` uses, and where it came from.
 
-    Precedence: command-line flags > robot file > controller YAML > URDF > built-in defaults.
+    Precedence, per key of :data:`GEOMETRY_KEYS`: command-line flags > robot file >
+    controller YAML > URDF > built-in defaults; the robot file wins only for the keys it
+    sets (in either spelling, ``wheel_radius`` or ``wheel_diameter``). The wheelbase is the
+    effective one, ``wheel_separation * wheel_separation_multiplier``: a separation from any
+    source is multiplied by the multiplier of the highest-precedence source that gives one
+    (a robot file's ``wheelbase`` is already effective and is taken as it is).
+    ``geometry_source`` is the highest-precedence source of the wheelbase and the wheel
+    diameter; :data:`DEFAULTS_WARNING` is in ``warnings`` exactly when neither came from a
+    source, another warning names the one that did not when only one did.
 
     Args:
         log: The log the robot drove (a robot file beside it is found).
         options: What the command line gave.
 
     Raises:
-        RobotFileError: An unreadable or invalid robot file.
+        RobotFileError: An unreadable or invalid robot file, controller YAML or URDF.
         HeadingTopicError: An empty topic override.
     """
     path = options.robot_file if options.robot_file is not None else find_robot_file(log)
-    robot = load_robot(path) if path is not None else Robot()
-    source: GeometrySource = "robot-file" if path is not None else "defaults"
-    notes = (DEFAULTS_WARNING,) if source == "defaults" else ()
-    return ResolvedRobot(with_topics(robot, options.topics), path, source, notes)
+    loaded = load_robot_file(path) if path is not None else None
+    robot = loaded.robot if loaded is not None else Robot()
+    written = loaded.keys if loaded is not None else frozenset()
+    robot, sources = merge_geometry(
+        robot, written, options.controller_yaml, options.urdf, options.controller
+    )
+    geometry = [sources["wheelbase"], sources["wheel_diameter"]]
+    source = min(geometry, key=GEOMETRY_SOURCES.index)
+    notes: tuple[str, ...] = ()
+    if source == "defaults":
+        notes = (DEFAULTS_WARNING,)
+    elif "defaults" in geometry:
+        key = "wheelbase" if sources["wheelbase"] == "defaults" else "wheel_diameter"
+        default = getattr(_D, key)
+        notes = (f"no {key} given (robot file, --controller-yaml or --urdf): using {default:g} m",)
+    keys = tuple((k, sources[k]) for k in GEOMETRY_KEYS)
+    return ResolvedRobot(with_topics(robot, options.topics), path, source, notes, keys)
