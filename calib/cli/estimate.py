@@ -219,5 +219,17 @@ def _print_text(job: EstimateOutcome) -> None:
         _print_table(job)
     else:
         _print_estimate(r)
+    wheels = job.wheel_summary(r)
+    multipliers = wheels.get("controller_multipliers")
+    if wheels.get("wheel_source") == "odometry":
+        typer.echo(
+            "wheels: rebuilt from the controller's odometry; corrected multipliers "
+            + (
+                f"left {multipliers['left']:.6f}, right {multipliers['right']:.6f}, "
+                f"separation {multipliers['separation']:g}"
+                if multipliers is not None
+                else "n/a"
+            )
+        )
     if job.written is not None:
         typer.echo(f"gain file written to {job.written}")

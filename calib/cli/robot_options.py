@@ -15,6 +15,7 @@ from calib.robot_config import HeadingTopicError, ResolvedRobot, RobotOptions, r
 
 __all__ = [
     "ROBOT_FLAGS",
+    "ControllerOpt",
     "ControllerYamlOpt",
     "HeadingOpt",
     "RobotOpt",
@@ -39,6 +40,15 @@ ControllerYamlOpt = Annotated[
         metavar="FILE",
         help="diff_drive_controller parameters (ROS 2 or ROS 1 YAML): wheel separation, "
         "radius, multipliers, joint names; the robot file wins over it.",
+    ),
+]
+ControllerOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--controller",
+        metavar="NAME",
+        help="The controller node in --controller-yaml (default: the one node whose "
+        "parameters hold wheel_radius or wheel joint names).",
     ),
 ]
 UrdfOpt = Annotated[
@@ -71,9 +81,10 @@ def _topic_option(flag: str, what: str) -> Any:
 ROBOT_FLAGS: tuple[tuple[str, str | None, Any], ...] = (
     ("robot_file", None, RobotOpt),
     ("controller_yaml", None, ControllerYamlOpt),
+    ("controller", None, ControllerOpt),
     ("urdf", None, UrdfOpt),
     ("heading", "heading", HeadingOpt),
-    ("wheels_topic", "wheels", _topic_option("--wheels-topic", "Wheel JointState")),
+    ("wheels_topic", "wheels", _topic_option("--wheels-topic", "Wheel JointState or Odometry")),
     ("sonar_front_topic", "sonar_front", _topic_option("--sonar-front-topic", "Front sonar")),
     ("sonar_rear_topic", "sonar_rear", _topic_option("--sonar-rear-topic", "Rear sonar")),
     ("cmd_vel_topic", "cmd_vel", _topic_option("--cmd-vel-topic", "Velocity command")),
@@ -90,6 +101,7 @@ def robot_options(
     robot_file: Path | None = None,
     controller_yaml: Path | None = None,
     urdf: Path | None = None,
+    controller: str | None = None,
     **topics: str | None,
 ) -> RobotOptions:
     """The :class:`RobotOptions` of the command-line values (parameter names of ROBOT_FLAGS).
@@ -98,6 +110,7 @@ def robot_options(
         robot_file: ``--robot``.
         controller_yaml: ``--controller-yaml``.
         urdf: ``--urdf``.
+        controller: ``--controller`` (the node in the controller YAML).
         **topics: The topic flags by parameter name (``heading``, ``wheels_topic``, ...);
             None for a flag not given.
 
@@ -117,8 +130,14 @@ def robot_options(
         if topic is not None and not topic.strip():
             flag = "--heading" if name == "heading" else f"--{name.replace('_', '-')}"
             raise HeadingTopicError(f"{flag}: the topic name is empty")
+    if controller is not None and controller_yaml is None:
+        raise HeadingTopicError("--controller names a node of --controller-yaml; give that file")
     return RobotOptions(
-        robot_file=robot_file, controller_yaml=controller_yaml, urdf=urdf, topics=pairs
+        robot_file=robot_file,
+        controller_yaml=controller_yaml,
+        urdf=urdf,
+        topics=pairs,
+        controller=controller,
     )
 
 

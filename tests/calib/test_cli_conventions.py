@@ -533,3 +533,37 @@ def test_json_has_no_nan(capsys):
         "b": [1.0, None],
         "c": {"d": None},
     }
+
+
+def test_controller_names_the_node_of_the_controller_yaml(bare_log, tmp_path, resolved):
+    controllers = tmp_path / "two.yaml"
+    controllers.write_text(
+        "left_base:\n  ros__parameters:\n    wheel_separation: 0.30\n    wheel_radius: 0.05\n"
+        "right_base:\n  ros__parameters:\n    wheel_separation: 0.40\n    wheel_radius: 0.07\n"
+    )
+    result = runner.invoke(
+        app,
+        [
+            "inspect",
+            str(bare_log),
+            "--controller-yaml",
+            str(controllers),
+            "--controller",
+            "right_base",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    options, robot = resolved[0]
+    assert options.controller == "right_base"
+    assert robot.wheelbase == pytest.approx(0.40)
+    assert robot.wheel_diameter == pytest.approx(0.14)
+    # Two candidate nodes and no --controller: refused, naming both.
+    result = runner.invoke(app, ["inspect", str(bare_log), "--controller-yaml", str(controllers)])
+    assert result.exit_code == 3
+    assert "left_base" in result.output and "right_base" in result.output
+
+
+def test_controller_without_its_yaml_is_a_usage_error(bare_log):
+    result = runner.invoke(app, ["inspect", str(bare_log), "--controller", "diff_drive"])
+    assert result.exit_code == 2
+    assert "--controller-yaml" in result.output
