@@ -3,12 +3,22 @@
 Per variant (all from the replay of controller-notes §5):
 
 - ``c_right`` and ``ci95``: the gain the law converges to and its 95 % interval;
-- ``settle_distance_m`` / ``settle_time_s``: travel and time after which the replayed gain
-  stays within 10 % of its total change (start to final value);
+- ``settle_distance_m`` / ``settle_time_s``: travel and time after which the law carries
+  at most :data:`SETTLE_SHARE` (10 %) of an initial gain error for the rest of the run
+  (NaN: it did not settle within the run). The law is affine in its starting parameter, so
+  the share it still carries after each adaptation step is exactly the sensitivity
+  ``|dp(k) / dp(0)|`` of the replayed parameter to the parameter it started from (two
+  replays that differ only in the start); that depends on the run's adaptation inputs
+  (``u1``, the allowed steps) and the law, not on the orientation noise, so the measure means
+  the same on a noisy log: how far the robot drives before this law has forgotten an
+  initial error (the integral law forgets it by ``1/sqrt(1 + gamma u1^2)`` per step, so a
+  higher gamma settles sooner). ``adapt=off`` never settles;
 - ``rms_orientation_rad``: RMS counterfactual orientation error over the run;
 - ``final_contour_m``: counterfactual lateral offset at the end, the integral of
   ``sin(theta)`` over the centre travel (trapezoid between orientations);
-- ``jitter``: standard deviation of the replayed gain after settling.
+- ``jitter``: RMS deviation of the replayed gain from the converged gain ``c_right`` after
+  settling (from the settle step to the end; the noise-driven wander of the gain, which
+  grows with gamma), defined whenever the variant settled.
 """
 
 from __future__ import annotations
@@ -19,13 +29,25 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from calib.estimate import estimate_gains
+from calib.extract import Extraction, adaptation_inputs
 from calib.identify import DriveFit, InnerLoopRun, identify_drives, inner_loop_runs
 from calib.replaying import VariantReplay, replay_variants
-from calib.variants import Variant
+from calib.robot_config import mrac_config
+from calib.variants import Variant, robot_for
 from formats.robot import Robot
 from formats.run import RunLog
+from replay._types import FloatArray
+from replay.engine import replay_adaptation
 
-__all__ = ["VariantMetrics", "compare_variants", "inner_loop_comparison", "metrics"]
+__all__ = [
+    "SETTLE_SHARE",
+    "VariantMetrics",
+    "carried_share",
+    "compare_variants",
+    "inner_loop_comparison",
+    "inner_loop_note",
+    "metrics",
+]
 
 
 @dataclass(frozen=True)
@@ -55,24 +77,74 @@ class VariantMetrics:
         }
 
 
-def metrics(r: VariantReplay) -> VariantMetrics:
-    """Metrics of one replayed variant."""
+SETTLE_SHARE = 0.1
+"""Share of an initial gain error below which a variant counts as settled."""
+
+
+def carried_share(run: RunLog, robot: Robot, variants: list[Variant]) -> list[FloatArray]:
+    """Share of an initial gain error each variant's law still carries after each step.
+
+    ``|dp(k) / dp(0)|`` (dimensionless, shape ``(K,)`` per variant, on the orientation times
+    of :func:`calib.replaying.replay_variants`), from two replays differing only in the
+    starting parameter (the replay is affine in it, so the difference is exact). ``adapt=off``
+    carries all of it (1).
+
+    Raises:
+        CalibError: A variant needs commands (u1 model form) the log does not have.
+    """
+    delta = 1e-3
+    out: list[FloatArray] = []
+    cache: dict[tuple[object, ...], Extraction] = {}
+    for v in variants:
+        r = robot_for(robot, v)
+        config = mrac_config(r)
+        key = (config.u1, r.sonar, v.get("every", 1))
+        if key not in cache:
+            cache[key] = adaptation_inputs(run, r, config.u1, stride=v.get("every", 1))
+        inputs = cache[key].inputs
+        if v.get("adapt", "on") == "off":
+            out.append(np.ones(inputs.time.size))
+            continue
+        trace = replay_adaptation(
+            config,
+            inputs,
+            np.array([0.0, delta]),
+            gamma=config.gamma,
+            gamma_p=config.effective_gamma_p,
+        )
+        out.append(np.abs(trace.p[1] - trace.p[0]) / delta)
+    return out
+
+
+def _settle_index(carried: FloatArray) -> int | None:
+    """First step after which ``carried`` stays within :data:`SETTLE_SHARE`; None: never."""
+    above = np.flatnonzero(carried > SETTLE_SHARE)
+    k = int(above[-1]) + 1 if above.size else 0
+    return k if k < carried.size else None
+
+
+def metrics(r: VariantReplay, carried: FloatArray | None = None) -> VariantMetrics:
+    """Metrics of one replayed variant.
+
+    Args:
+        r: The replay.
+        carried: Its :func:`carried_share` (same length as ``r.gains``); None leaves the
+            settle distance, time and jitter undefined (NaN).
+    """
     g, t, s, th = r.gains, r.time, r.travel, r.theta
     settle = math.nan, math.nan
     jitter = math.nan
-    if g.size >= 2:
-        span = abs(g[0] - g[-1])
-        inside = np.abs(g - g[-1]) <= 0.1 * span if span > 0 else np.ones(g.size, dtype=bool)
-        outside = np.flatnonzero(~inside)
-        k = int(outside[-1]) + 1 if outside.size else 0
+    e, a = r.estimate, r.robot.adaptation
+    k = _settle_index(carried) if carried is not None and carried.size == g.size else None
+    if k is not None:
         settle = float(s[k] - s[0]), float(t[k] - t[0])
-        jitter = float(np.std(g[k:])) if g.size - k >= 2 else math.nan
+        centre = e.c_right if e is not None and math.isfinite(e.c_right) else float(g[k:].mean())
+        jitter = float(np.sqrt(np.mean((g[k:] - centre) ** 2)))
     contour = (
         float(np.sum(0.5 * (np.sin(th[1:]) + np.sin(th[:-1])) * np.diff(s)))
         if th.size
         else math.nan
     )
-    e, a = r.estimate, r.robot.adaptation
     return VariantMetrics(
         name=r.variant.name,
         law=a.law,
@@ -96,7 +168,8 @@ def compare_variants(
 ) -> tuple[list[VariantReplay], list[VariantMetrics]]:
     """Replay ``variants`` over ``run`` and compute their metrics (same order)."""
     replays = replay_variants(run, robot, variants)
-    return replays, [metrics(r) for r in replays]
+    carried = carried_share(run, robot, variants)
+    return replays, [metrics(r, c) for r, c in zip(replays, carried, strict=True)]
 
 
 def inner_loop_comparison(run: RunLog, robot: Robot) -> tuple[DriveFit, tuple[InnerLoopRun, ...]]:
@@ -117,3 +190,42 @@ def inner_loop_comparison(run: RunLog, robot: Robot) -> tuple[DriveFit, tuple[In
     travel = np.interp(est.extraction.inputs.time, run.time, centre)
     recorded = (travel, est.extraction.theta_corrected)
     return fit, inner_loop_runs(fit, robot, ratio, distance, recorded)
+
+
+def inner_loop_note(fit: DriveFit, runs: tuple[InnerLoopRun, ...]) -> str | None:
+    """Why the inner-loop rows are all alike, or None when they differ.
+
+    The inner-loop runs simulate the identified plant with the compensation gain left at 1.
+    Cross-coupling acts only on the difference of the encoder-measured wheel motions; when
+    the identified left and right drives are alike, both wheels turn alike under every
+    controller, the coupling correction stays zero, and the one error left, the diameter
+    ratio, is invisible to the encoders: every controller then drifts the same (only the
+    encoder compensation gain corrects it).
+    """
+    numbers = np.array(
+        [
+            [r.final_heading_rad, r.final_contour_m, r.drift_rad_per_m, r.residual_heading_rad]
+            for r in runs
+        ]
+    )
+    if len(runs) < 2 or not np.allclose(
+        numbers, numbers[0], rtol=1e-9, atol=1e-12, equal_nan=True
+    ):
+        return None
+    left, right = fit.left, fit.right
+    alike = all(
+        math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+        for a, b in ((left.kb, right.kb), (left.tau, right.tau), (left.friction, right.friction))
+    )
+    why = (
+        "the identified left and right drives are alike (kb, tau, friction), so both wheels "
+        "turn alike under every controller and cross-coupling, which acts on the difference "
+        "of the encoder-measured wheel motions, has nothing to correct"
+        if alike
+        else "the identified drives differ too little for the controllers to differ"
+    )
+    return (
+        f"the inner-loop rows are identical by construction: {why}; the error left, the "
+        "wheel diameter ratio, is invisible to the encoders, and only the encoder "
+        "compensation gain corrects it"
+    )

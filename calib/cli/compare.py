@@ -24,7 +24,7 @@ from calib.cli.common import (
     log_command,
     save_figure,
 )
-from calib.comparing import compare_variants, inner_loop_comparison
+from calib.comparing import compare_variants, inner_loop_comparison, inner_loop_note
 from calib.loading import load_run
 from calib.robot_config import resolve_robot
 from calib.variants import Variant, grid, parse_variant
@@ -89,6 +89,7 @@ def compare(
         doc = {
             "drives": {"left": asdict(fit.left), "right": asdict(fit.right)},
             "inner_loop": [asdict(r) for r in runs],
+            "note": inner_loop_note(fit, runs),
         }
         if as_json:
             typer.echo(json.dumps(doc))
@@ -107,6 +108,9 @@ def compare(
                     f"disturbance: final heading {r.residual_heading_rad:.4f} rad, contour "
                     f"{r.residual_contour_m * 1000:.1f} mm"
                 )
+            note = inner_loop_note(fit, runs)
+            if note is not None:
+                typer.echo(f"note: {note}")
 
 
 def _print_table(rows: list) -> None:  # type: ignore[type-arg]
