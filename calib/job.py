@@ -49,6 +49,8 @@ class EstimateJob:
             source is the sonars, else ``lsq``).
         more_logs: Further logs of the same robot, pooled into one estimate (``lsq``).
         heading: Heading reference topic overriding the robot file's ``heading.topic``.
+        save_results: Folder for ``--save-results`` (:func:`calib.results_dir.estimate_results`),
+            or None.
     """
 
     log: Path
@@ -63,6 +65,7 @@ class EstimateJob:
     method: str = "auto"
     more_logs: tuple[Path, ...] = ()
     heading: str | None = None
+    save_results: Path | None = None
 
     @property
     def logs(self) -> tuple[Path, ...]:
@@ -347,7 +350,7 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
         )
         results = tuple(target if r.method == target.method else r for r in results)
         chosen = target if chosen is not None else None
-    return EstimateOutcome(
+    outcome = EstimateOutcome(
         results=results,
         chosen=chosen,
         why=why,
@@ -361,6 +364,11 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
         sources=sources,
         compared=job.method == "all",
     )
+    if job.save_results is not None:
+        from calib.results_dir import estimate_results  # noqa: PLC0415 - lazy matplotlib
+
+        estimate_results(job.save_results, outcome, job.logs, runs, robots)
+    return outcome
 
 
 def _series(run: RunLog, robot: Robot) -> AbsoluteSeries | None:

@@ -1,11 +1,13 @@
 """Plot functions: each takes a matplotlib ``Axes`` first and returns the artists it drew.
 
-Only the CLI saves figures; :func:`scenario_figure` builds an off-screen ``Figure`` without
-touching pyplot's global state.
+Only the CLI (and :mod:`calib.results_dir`, for ``--save-results``) saves figures; the
+``*_figure`` functions build off-screen ``Figure`` objects without touching pyplot's global
+state.
 """
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -21,13 +23,19 @@ if TYPE_CHECKING:
 
     from calib.replaying import VariantReplay
     from calib.simulation import SimulationReport
+    from calib.trajectory import LateralError, Trajectory
 
 __all__ = [
     "comparison_figure",
+    "no_data",
+    "path_figure",
     "plot_gain_convergence",
+    "plot_lateral_error",
     "plot_orientation_error",
+    "plot_paths",
     "plot_trajectory",
     "scenario_figure",
+    "summary_table",
 ]
 
 
@@ -110,3 +118,124 @@ def comparison_figure(replays: Sequence[VariantReplay]) -> Figure:
         ax.grid(visible=True, alpha=0.3)
         ax.legend()
     return fig
+
+
+def no_data(ax: Axes, message: str) -> list[Artist]:
+    """Say on the axes that there is nothing to plot (instead of empty axes)."""
+    ax.set_axis_off()
+    text = ax.text(
+        0.5,
+        0.5,
+        "\n".join(textwrap.wrap(message, 60)),
+        ha="center",
+        va="center",
+        transform=ax.transAxes,
+        fontsize=11,
+        color="0.3",
+    )
+    return [text]
+
+
+_TRACK_STYLES = {"nominal": "-", "calibrated": "-", "reference": "k:"}
+
+
+def plot_paths(ax: Axes, trajectories: Sequence[Trajectory]) -> list[Artist]:
+    """Paths ``y`` against ``x`` (m), each labelled by its ``label``.
+
+    The aspect is left to fill the axes (not equal): a drift of centimetres over metres
+    stays visible (:func:`path_figure` uses equal axes only when the lateral extent is at
+    least 0.3 of the longitudinal one, where equal axes hide nothing).
+    """
+    artists: list[Artist] = []
+    for tr in trajectories:
+        style = _TRACK_STYLES.get(tr.label.split(":")[0], "-")
+        artists += ax.plot(tr.x, tr.y, style, label=tr.label)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return artists
+
+
+def plot_lateral_error(
+    ax: Axes, errors: Sequence[tuple[str, LateralError]], against: str
+) -> list[Artist]:
+    """Lateral error (m) of each dead reckoning against distance travelled (m)."""
+    artists: list[Artist] = []
+    for label, err in errors:
+        artists += ax.plot(err.distance, err.error, label=label)
+    artists.append(ax.axhline(0.0, color="k", lw=0.8))
+    ax.set_xlabel("distance travelled (m)")
+    ax.set_ylabel(f"lateral error against the {against} (m)")
+    return artists
+
+
+def path_figure(
+    trajectories: Sequence[Trajectory],
+    errors: Sequence[tuple[str, LateralError]],
+    against: str,
+    missing: str = "",
+) -> Figure:
+    """The path (a) and the lateral error against distance (b) of the dead reckonings.
+
+    Args:
+        trajectories: Dead reckonings and the reference (already in the odometry frame).
+        errors: ``(label, lateral error)`` of each dead reckoning.
+        against: What the errors are against (``reference``, ``wall line``).
+        missing: Why there are no lateral errors (shown on panel b when ``errors`` is empty).
+    """
+    from matplotlib.figure import Figure  # noqa: PLC0415
+
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    path_ax, lateral_ax = fig.subplots(2, 1, height_ratios=(3, 2))
+    plot_paths(path_ax, trajectories)
+    spans = [
+        float(np.ptp(np.concatenate([getattr(t, axis) for t in trajectories])))
+        for axis in ("x", "y")
+        if trajectories
+    ]
+    if len(spans) == 2 and spans[1] >= 0.3 * spans[0]:
+        path_ax.set_aspect("equal", adjustable="datalim")
+        path_ax.set_title("(a) path (axes to scale)")
+    else:
+        path_ax.set_title("(a) path (axes not to scale: y is stretched to show the drift)")
+    path_ax.grid(visible=True, alpha=0.3)
+    path_ax.legend(fontsize=8)
+    if errors:
+        plot_lateral_error(lateral_ax, errors, against)
+        lateral_ax.set_title(f"(b) lateral error against the {against}")
+        lateral_ax.grid(visible=True, alpha=0.3)
+        lateral_ax.legend(fontsize=8)
+    else:
+        no_data(lateral_ax, missing or "no reference in this log: no lateral error")
+    return fig
+
+
+def summary_table(ax: Axes, rows: Sequence[tuple[str, str]], width: int = 80) -> list[Artist]:
+    """A two-column table (quantity, value) filling the axes; long values wrap.
+
+    Args:
+        ax: Axes to draw in (its frame is switched off).
+        rows: ``(quantity, value)`` pairs.
+        width: Characters per line of a value before it wraps.
+    """
+    from matplotlib.transforms import Bbox  # noqa: PLC0415
+
+    ax.set_axis_off()
+    wrapped = [
+        (name, "\n".join(textwrap.wrap(value, width, break_long_words=True) or [""]))
+        for name, value in rows
+    ]
+    lines = [max(v.count("\n"), n.count("\n")) + 1 for n, v in wrapped]
+    unit = 1.0 / max(sum(lines), 1)
+    table = ax.table(
+        cellText=[list(r) for r in wrapped],
+        colWidths=(0.26, 0.74),
+        cellLoc="left",
+        loc="upper center",
+        bbox=Bbox.from_bounds(0.0, 0.0, 1.0, 1.0),
+    )
+    table.auto_set_font_size(False)
+    table.set_fontsize(8)
+    for (row, _), cell in table.get_celld().items():
+        cell.set_height(unit * lines[row])
+        cell.PAD = 0.02
+    return [table]

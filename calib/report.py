@@ -1,29 +1,46 @@
 """The ``report`` job: the paper's figures for one recorded run, as PDF pages and PNGs.
 
 Pages: (1) orientation error without and with adaptation (Fig. 13a/16a), (2) gain
-convergence (Fig. 13b/16b), (3) path dead-reckoned with nominal and calibrated gains, and the
-ground truth where the log has it (Fig. 13c), (4) raw and filtered sonar readings with the
-discarded ones marked, (5) a summary page; for a run that turns through a full circle
-(a square), also (6) the final positions with and without compensation (Fig. 17).
+convergence (Fig. 13b/16b), (3) the path dead-reckoned with nominal and calibrated gains and
+the log's reference where it has one (Fig. 13c; axes not to scale), with the lateral error
+of both dead reckonings against the reference, or else against the sonars' wall line,
+against the distance travelled, (4) raw and filtered sonar readings with the discarded ones
+marked, (5) a summary page (a table); for a run that turns through a full circle (a
+square), also (6) the final positions with and without compensation (Fig. 17). A page whose
+data the log does not have says so on the page.
+
+The calibrated path uses the gain file when given, else this log's estimate: the MRAC's
+(sonar wall runs) or, when that gives none, the least-squares estimate's (ratio, and its
+wheelbase when it estimates one).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from calib.comparing import compare_variants
+from calib.errors import CalibError
 from calib.estimate import Estimate, estimate_gains
+from calib.plots import no_data, path_figure, summary_table
 from calib.robot_config import filter_config, sim_config
+from calib.trajectory import (
+    LateralError,
+    Trajectory,
+    aligned,
+    dead_reckoned,
+    lateral_error,
+    reference_trajectory,
+    wall_lateral_error,
+)
 from calib.variants import parse_variant
+from formats.errors import FormatError
 from formats.gains import GainFile
 from formats.robot import Robot
 from formats.run import RunLog
-from replay._types import FloatArray
-from replay.odometry import dead_reckon
 from replay.path import square_path
 from replay.scenarios import wall_config
 from replay.simulator import OrientationSource, simulate
@@ -32,30 +49,130 @@ from replay.sonar import trimmed_mean
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["Report", "build_report"]
+__all__ = ["Calibration", "Report", "build_report", "calibration_for", "path_page", "tracks"]
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The calibrated parameters a dead reckoning uses.
+
+    Attributes:
+        ratio: Diameter ratio ``d_R / d_L`` (NaN: none).
+        wheelbase: Estimated wheelbase (m), or None for the nominal one.
+        source: Where they came from (``gain file``, ``mrac``, ``lsq``, or ``none``).
+    """
+
+    ratio: float
+    wheelbase: float | None = None
+    source: str = "none"
+
+
+def calibration_for(
+    run: RunLog, robot: Robot, gains: GainFile | None, estimate: Estimate | None
+) -> Calibration:
+    """The gain file's parameters, else the MRAC estimate's, else the least squares'."""
+    if gains is not None:
+        return Calibration(gains.ratio, gains.wheelbase, "gain file")
+    if estimate is not None and math.isfinite(estimate.ratio):
+        return Calibration(estimate.ratio, None, "mrac")
+    from calib.methods import run_method  # noqa: PLC0415 - avoid an import cycle
+
+    try:
+        result = run_method("lsq", [run], robot)
+    except (CalibError, FormatError, ValueError):
+        return Calibration(math.nan)
+    if not math.isfinite(result.ratio):
+        return Calibration(math.nan)
+    wheelbase = result.wheelbase if result.wheelbase is not None and result.wheelbase > 0 else None
+    return Calibration(result.ratio, wheelbase, "lsq")
+
+
+def tracks(run: RunLog, robot: Robot, calibration: Calibration) -> tuple[Trajectory, ...]:
+    """The nominal and (when there is a ratio) calibrated dead reckonings, and the reference.
+
+    See :mod:`calib.trajectory` for the conventions; labels ``nominal``, ``calibrated`` and
+    ``reference``.
+    """
+    out = [dead_reckoned(run, robot, label="nominal")]
+    if math.isfinite(calibration.ratio):
+        out.append(
+            dead_reckoned(run, robot, calibration.ratio, calibration.wheelbase, "calibrated")
+        )
+    reference = reference_trajectory(run)
+    if reference is not None:
+        out.append(reference)
+    return tuple(out)
+
+
+def _errors(
+    run: RunLog, robot: Robot, found: tuple[Trajectory, ...]
+) -> tuple[list[tuple[str, LateralError]], str, str]:
+    """Lateral errors of the dead reckonings, what they are against, or why there are none."""
+    reference = next((t for t in found if t.label == "reference"), None)
+    dead = [t for t in found if t.label != "reference"]
+    if reference is not None:
+        errors = [(t.label, lateral_error(t, reference)) for t in dead]
+        if all(e.error.size for _, e in errors):
+            return errors, "reference", ""
+        return [], "reference", "the reference does not overlap the encoders in time"
+    if run.sonar_front.time_ns.size == 0 or run.sonar_rear.time_ns.size == 0:
+        return [], "", "no reference (ground truth or pose) and no sonar readings in this log"
+    from calib.sources import NoHeadingSourceError, sonar_series  # noqa: PLC0415
+
+    try:
+        series = sonar_series(run, robot)
+        return [(t.label, wall_lateral_error(t, series)) for t in dead], "wall line", ""
+    except (NoHeadingSourceError, ValueError) as err:
+        return [], "", f"no reference in this log and no usable wall line ({err})"
+
+
+def path_page(run: RunLog, robot: Robot, found: tuple[Trajectory, ...]) -> Figure:
+    """Page 3: the paths (the reference moved into the odometry frame) and lateral errors."""
+    errors, against, missing = _errors(run, robot, found)
+    nominal = found[0]
+    shown = tuple(aligned(t, nominal) if t.label == "reference" else t for t in found)
+    labels = {"nominal": "dead-reckoned, nominal", "reference": "reference"}
+    shown = tuple(
+        replace(t, label=labels.get(t.label, f"dead-reckoned, {t.label}")) for t in shown
+    )
+    named = [(labels.get(name, f"dead-reckoned, {name}"), e) for name, e in errors]
+    fig = path_figure(shown, named, against, missing)
+    fig.suptitle("path (Fig. 13c) and lateral error")
+    return fig
 
 
 @dataclass(frozen=True)
 class Report:
-    """The report's figures, in page order, with their short names."""
+    """The report's figures, in page order, with their short names, and what they show.
+
+    Attributes:
+        pages: ``(name, figure)`` in page order.
+        trajectories: The dead reckonings and the reference (:func:`tracks`).
+        summary: JSON-ready numbers of the summary page.
+    """
 
     pages: tuple[tuple[str, Figure], ...]
-
-
-def _split(ratio: float) -> tuple[float, float]:
-    return 2.0 / (1.0 + ratio), 2.0 * ratio / (1.0 + ratio)
+    trajectories: tuple[Trajectory, ...] = ()
+    summary: dict[str, Any] = field(default_factory=dict)
 
 
 def _sonar_page(run: RunLog, robot: Robot) -> Figure:
     from matplotlib.figure import Figure  # noqa: PLC0415
 
     fig = Figure(figsize=(8, 6), layout="constrained")
+    fig.suptitle("sonar readings: raw, discarded by the filter, filtered")
+    if run.sonar_front.time_ns.size == 0 and run.sonar_rear.time_ns.size == 0:
+        no_data(fig.subplots(), "no sonar readings in this log")
+        return fig
     axes = fig.subplots(2, 1, sharex=True)
     config = filter_config(robot)
     n = config.readings_per_measurement
     for ax, (name, channel) in zip(
         axes, (("front", run.sonar_front), ("rear", run.sonar_rear)), strict=True
     ):
+        if channel.time_ns.size == 0:
+            no_data(ax, f"no {name} sonar readings in this log")
+            continue
         t = run.seconds(channel.time_ns)
         k = t.size // n
         values, kept = trimmed_mean(channel.range_m[: k * n].reshape(k, n), config)
@@ -74,13 +191,10 @@ def _sonar_page(run: RunLog, robot: Robot) -> Figure:
         ax.set_ylabel(f"{name} range (m)")
         ax.legend(loc="best")
     axes[-1].set_xlabel("time (s)")
-    fig.suptitle("sonar readings: raw, discarded by the filter, filtered")
     return fig
 
 
-def _square_page(
-    run: RunLog, robot: Robot, ratio: float, nominal: FloatArray, calibrated: FloatArray
-) -> Figure:
+def _square_page(run: RunLog, robot: Robot, ratio: float, found: tuple[Trajectory, ...]) -> Figure:
     """Fig. 17: final positions of a 2 m x 2 m clockwise square with and without the gain.
 
     Simulated with the robot file's robot whose true diameter ratio is the calibrated one
@@ -100,8 +214,11 @@ def _square_page(
         ):
             end = simulate(replace(config, compensation=(1.0, gain)), path).final_pose
             ax.plot(end[0], end[1], marker, ms=8, label=f"simulated square, {label}")
-    ax.plot(*nominal[-1, :2], "x", label="this log: dead-reckoned, nominal gains")
-    ax.plot(*calibrated[-1, :2], "+", ms=10, label="this log: dead-reckoned, calibrated")
+    for tr in found:
+        if tr.label == "nominal":
+            ax.plot(tr.x[-1], tr.y[-1], "x", label="this log: dead-reckoned, nominal gains")
+        elif tr.label == "calibrated":
+            ax.plot(tr.x[-1], tr.y[-1], "+", ms=10, label="this log: dead-reckoned, calibrated")
     if run.truth is not None:
         end = run.truth[-1, :2] - run.truth[0, :2]
         ax.plot(*end, "k*", ms=10, label="this log: true final position")
@@ -112,115 +229,174 @@ def _square_page(
     return fig
 
 
+def _replay_pages(
+    replays: list[Any], estimate: Estimate
+) -> tuple[tuple[str, Figure], tuple[str, Figure]]:
+    """Pages 1 and 2: orientation error and gain convergence of the replayed MRAC."""
+    from matplotlib.figure import Figure  # noqa: PLC0415
+
+    orient = Figure(figsize=(8, 5), layout="constrained")
+    gain = Figure(figsize=(8, 5), layout="constrained")
+    o_ax, g_ax = orient.subplots(), gain.subplots()
+    orient.suptitle("orientation error (Fig. 13a / 16a)")
+    gain.suptitle("gain convergence (Fig. 13b / 16b)")
+    if replays[0].gains.size == 0:
+        why = (
+            "no sonar orientations in this log: the orientation error and the gain "
+            "convergence are the MRAC replayed over the side sonars' wall orientations"
+        )
+        no_data(o_ax, why)
+        no_data(g_ax, why)
+        return ("orientation", orient), ("gain", gain)
+    for label, r in zip(("A: without adaptation", "B: with adaptation"), replays, strict=True):
+        o_ax.plot(r.travel, np.degrees(r.theta), label=label)
+    o_ax.set(xlabel="distance travelled (m)", ylabel="orientation error (deg)")
+    o_ax.legend()
+    g_ax.step(replays[1].travel, replays[1].gains, where="post", label="replayed adaptation")
+    if math.isfinite(estimate.c_right):
+        g_ax.axhline(estimate.c_right, color="k", ls="--", label="converged gain")
+        g_ax.axhspan(*estimate.ci95, color="k", alpha=0.1, label="95 % interval")
+    g_ax.set(xlabel="distance travelled (m)", ylabel="encoder compensation gain $c_2^R$")
+    g_ax.legend()
+    return ("orientation", orient), ("gain", gain)
+
+
+_SOURCES = {"mrac": "MRAC estimate", "lsq": "least-squares estimate"}
+
+
+def _num(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def _final_errors(run: RunLog, robot: Robot, found: tuple[Trajectory, ...]) -> dict[str, Any]:
+    errors, against, missing = _errors(run, robot, found)
+    return {
+        "against": against or None,
+        "final_m": {name: _num(float(e.error[-1])) for name, e in errors},
+        "missing": missing or None,
+    }
+
+
+def _summary_rows(
+    run: RunLog,
+    robot: Robot,
+    estimate: Estimate,
+    calibration: Calibration,
+    contours: tuple[float, float],
+    lateral: dict[str, Any],
+) -> list[tuple[str, str]]:
+    verdict = "converged" if estimate.converged else f"NOT converged: {estimate.reason}"
+    finals = ", ".join(f"{k} {v * 1000:+.1f} mm" for k, v in lateral["final_m"].items() if v)
+    against = lateral["against"]
+    return [
+        ("log", str(run.metadata.source)),
+        ("duration, distance", f"{run.duration:.1f} s, {estimate.distance_m:.2f} m"),
+        (
+            "MRAC estimate",
+            (
+                f"c_left = 1, c_right = {estimate.c_right:.6f} (95 % interval "
+                f"{estimate.ci95[0]:.6f} .. {estimate.ci95[1]:.6f})"
+            ),
+        ),
+        (
+            "adaptation",
+            (
+                f"{estimate.mrac.law.value} law, gamma {estimate.mrac.gamma:g}, gamma_p "
+                f"{estimate.mrac.effective_gamma_p:g}, u1 {estimate.mrac.u1.value}"
+            ),
+        ),
+        ("verdict", verdict),
+        (
+            "orientations",
+            (
+                f"{estimate.n_steps} adaptation steps, {estimate.n_measurements} orientations, "
+                f"{estimate.n_discarded} discarded"
+            ),
+        ),
+        (
+            "calibrated path",
+            f"ratio {calibration.ratio:.6f}"
+            + (f", wheelbase {calibration.wheelbase:.6f} m" if calibration.wheelbase else "")
+            + f" (from the {_SOURCES.get(calibration.source, calibration.source)})"
+            if math.isfinite(calibration.ratio)
+            else "none (no ratio from this log)",
+        ),
+        (
+            "final contour error",
+            f"without adaptation {contours[0] * 1000:.1f} mm, with {contours[1] * 1000:.1f} mm",
+        ),
+        (
+            "final lateral error",
+            f"against the {against}: {finals}" if against else str(lateral["missing"]),
+        ),
+        (
+            "robot",
+            (
+                f"wheelbase {robot.wheelbase} m, wheel diameter {robot.wheel_diameter} m, "
+                f"{robot.encoder_counts_per_rev} counts/rev, T = {robot.control_period} s"
+            ),
+        ),
+        (
+            "drive, coupling",
+            (
+                f"ka {robot.drive.ka}, kb {robot.drive.kb}; cross-coupling kp "
+                f"{robot.cross_coupling.kp}, ki {robot.cross_coupling.ki} "
+                f"({robot.cross_coupling.coupled_on})"
+            ),
+        ),
+        (
+            "sonar",
+            (
+                f"wall {robot.sonar.wall_side}, separation {robot.sonar.separation} m, filter "
+                f"{robot.sonar.filter_threshold} m / {robot.sonar.filter_min_readings} of "
+                f"{robot.sonar.readings_per_measurement}"
+            ),
+        ),
+    ]
+
+
 def build_report(run: RunLog, robot: Robot, gains: GainFile | None = None) -> Report:
-    """Figures of the report (matplotlib ``Figure`` objects, not saved)."""
+    """Figures of the report (matplotlib ``Figure`` objects, not saved) and its numbers."""
     from matplotlib.figure import Figure  # noqa: PLC0415
 
     estimate: Estimate = estimate_gains(run, robot)
-    ratio = gains.ratio if gains is not None else estimate.ratio
+    calibration = calibration_for(run, robot, gains, estimate)
     replays, rows = compare_variants(
         run, robot, [parse_variant("without:adapt=off"), parse_variant("with")]
     )
-    pages: list[tuple[str, Figure]] = []
-    orient = Figure(figsize=(8, 5), layout="constrained")
-    ax = orient.subplots()
-    for label, r in zip(("A: without adaptation", "B: with adaptation"), replays, strict=True):
-        ax.plot(r.travel, np.degrees(r.theta), label=label)
-    ax.set(
-        xlabel="distance travelled (m)",
-        ylabel="orientation error (deg)",
-        title="orientation error (Fig. 13a / 16a)",
-    )
-    ax.legend()
-    pages.append(("orientation", orient))
-
-    gain = Figure(figsize=(8, 5), layout="constrained")
-    ax = gain.subplots()
-    ax.step(replays[1].travel, replays[1].gains, where="post", label="replayed adaptation")
-    if math.isfinite(estimate.c_right):
-        ax.axhline(estimate.c_right, color="k", ls="--", label="converged gain")
-        ax.axhspan(*estimate.ci95, color="k", alpha=0.1, label="95 % interval")
-    ax.set(
-        xlabel="distance travelled (m)",
-        ylabel="encoder compensation gain $c_2^R$",
-        title="gain convergence (Fig. 13b / 16b)",
-    )
-    ax.legend()
-    pages.append(("gain", gain))
-
-    nominal = dead_reckon(
-        run.ticks, robot.encoder_counts_per_rev, robot.wheel_diameter, robot.wheelbase
-    )
-    calibrated = dead_reckon(
-        run.ticks,
-        robot.encoder_counts_per_rev,
-        robot.wheel_diameter,
-        robot.wheelbase,
-        _split(ratio) if math.isfinite(ratio) else (1, 1),
-    )
-    path = Figure(figsize=(8, 6), layout="constrained")
-    ax = path.subplots()
-    ax.plot(nominal[:, 0], nominal[:, 1], label="dead-reckoned, nominal gains")
-    ax.plot(
-        calibrated[:, 0], calibrated[:, 1], label=f"dead-reckoned, c_right/c_left = {ratio:.5f}"
-    )
-    if run.truth is not None:
-        ax.plot(
-            run.truth[:, 0] - run.truth[0, 0],
-            run.truth[:, 1] - run.truth[0, 1],
-            "k:",
-            label="ground truth",
-        )
-    ax.set(xlabel="x (m)", ylabel="y (m)", title="path (Fig. 13c)")
-    ax.axis("equal")
-    ax.legend()
-    pages.append(("path", path))
+    pages: list[tuple[str, Figure]] = list(_replay_pages(replays, estimate))
+    found = tracks(run, robot, calibration)
+    pages.append(("path", path_page(run, robot, found)))
     pages.append(("sonar", _sonar_page(run, robot)))
-
-    summary = Figure(figsize=(8, 6))
-    lines = [
-        f"log: {run.metadata.source}",
-        f"duration {run.duration:.1f} s, distance {estimate.distance_m:.2f} m",
-        (
-            f"c_left = 1, c_right = {estimate.c_right:.6f}  "
-            f"(95 % interval {estimate.ci95[0]:.6f} .. {estimate.ci95[1]:.6f})"
-        ),
-        (
-            f"method {estimate.method}: {estimate.mrac.law.value} law, gamma "
-            f"{estimate.mrac.gamma:g}, "
-            f"gamma_p {estimate.mrac.effective_gamma_p:g}, u1 {estimate.mrac.u1.value}"
-        ),
-        f"verdict: {'converged' if estimate.converged else 'NOT converged: ' + estimate.reason}",
-        (
-            f"{estimate.n_steps} adaptation steps, {estimate.n_measurements} orientations, "
-            f"{estimate.n_discarded} discarded"
-        ),
-        (
-            f"final contour error: without {rows[0].final_contour_m * 1000:.1f} mm, "
-            f"with {rows[1].final_contour_m * 1000:.1f} mm"
-        ),
-        "",
-        (
-            f"robot: wheelbase {robot.wheelbase} m, wheel diameter {robot.wheel_diameter} m, "
-            f"{robot.encoder_counts_per_rev} counts/rev, T = {robot.control_period} s"
-        ),
-        (
-            f"drive ka {robot.drive.ka}, kb {robot.drive.kb}; cross-coupling kp "
-            f"{robot.cross_coupling.kp}, ki {robot.cross_coupling.ki} "
-            f"({robot.cross_coupling.coupled_on})"
-        ),
-        (
-            f"sonar: wall {robot.sonar.wall_side}, separation {robot.sonar.separation} m, filter "
-            f"{robot.sonar.filter_threshold} m / {robot.sonar.filter_min_readings} of "
-            f"{robot.sonar.readings_per_measurement}"
-        ),
-    ]
+    lateral = _final_errors(run, robot, found)
+    contours = (rows[0].final_contour_m, rows[1].final_contour_m)
+    table = _summary_rows(run, robot, estimate, calibration, contours, lateral)
     if gains is not None:
-        lines.insert(3, f"gain file: c_right/c_left = {gains.ratio:.6f} ({gains.source_file})")
-    summary.text(0.05, 0.95, "\n".join(lines), va="top", family="monospace", fontsize=8)
+        table.insert(3, ("gain file", f"c_right/c_left = {gains.ratio:.6f} ({gains.source_file})"))
+    summary = Figure(figsize=(8, 6), layout="constrained")
+    summary_table(summary.subplots(), table)
     summary.suptitle("summary")
     pages.append(("summary", summary))
-
-    if abs(nominal[-1, 2] - nominal[0, 2]) > 1.5 * math.pi:
-        pages.append(("square", _square_page(run, robot, ratio, nominal, calibrated)))
-    return Report(tuple(pages))
+    nominal = found[0]
+    if abs(nominal.yaw[-1] - nominal.yaw[0]) > 1.5 * math.pi:
+        pages.append(("square", _square_page(run, robot, calibration.ratio, found)))
+    numbers = {
+        "source": run.metadata.source,
+        "duration_s": run.duration,
+        "distance_m": estimate.distance_m,
+        "mrac": {
+            "c_right": _num(estimate.c_right),
+            "ci95": [_num(estimate.ci95[0]), _num(estimate.ci95[1])],
+            "converged": estimate.converged,
+            "reason": estimate.reason,
+        },
+        "calibration": {
+            "ratio": _num(calibration.ratio),
+            "wheelbase": calibration.wheelbase,
+            "source": calibration.source,
+        },
+        "final_contour_m": {"without": _num(contours[0]), "with": _num(contours[1])},
+        "lateral_error": lateral,
+        "pages": [name for name, _ in pages],
+    }
+    return Report(tuple(pages), found, numbers)

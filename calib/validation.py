@@ -360,6 +360,8 @@ class ValidationJob:
         progress: Called with (messages read, total) while reading a ROS or MCAP log.
         checks: Run the plausibility checks before validating.
         strict: Refuse a truncated or damaged log.
+        save_results: Folder for ``--save-results``
+            (:func:`calib.results_dir.validation_results`), or None.
     """
 
     gains: Path
@@ -369,6 +371,7 @@ class ValidationJob:
     progress: Callable[[int, int], None] | None = None
     checks: bool = True
     strict: bool = False
+    save_results: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -462,6 +465,11 @@ def run_validation(job: ValidationJob) -> ValidationOutcome:
                 f"{job.gains}: estimated with nominal {key} {theirs}, the held-out run's robot "
                 f"has {value}; the ratio is relative to the nominal geometry"
             )
-    return ValidationOutcome(
+    outcome = ValidationOutcome(
         validate(gains, run, robot), gains, robot, robot_path, job.log.name, sha, tuple(notes)
     )
+    if job.save_results is not None:
+        from calib.results_dir import validation_results  # noqa: PLC0415 - lazy matplotlib
+
+        validation_results(job.save_results, outcome, job.log, run)
+    return outcome

@@ -77,6 +77,15 @@ def estimate(
     force: Annotated[
         bool, typer.Option(help="Write the gain file even when the estimate did not converge.")
     ] = False,
+    save_results: Annotated[
+        Path | None,
+        typer.Option(
+            "--save-results",
+            metavar="DIR",
+            help="Also write the JSON result, the path figure and the dead-reckoned "
+            "trajectories (TUM and CSV) into DIR.",
+        ),
+    ] = None,
     no_checks: NoChecks = False,
     strict: Strict = False,
     quiet: Quiet = False,
@@ -109,6 +118,7 @@ def estimate(
                 method=method.value,
                 more_logs=tuple(logs[1:]),
                 heading=heading,
+                save_results=save_results,
             )
         )
     if as_json:

@@ -34,6 +34,15 @@ def validate(
     as_json: Annotated[
         bool, typer.Option("--json", help="Print one JSON object instead of text.")
     ] = False,
+    save_results: Annotated[
+        Path | None,
+        typer.Option(
+            "--save-results",
+            metavar="DIR",
+            help="Also write the JSON result, the path figure and the dead-reckoned "
+            "trajectories (TUM and CSV) into DIR.",
+        ),
+    ] = None,
     no_checks: NoChecks = False,
     strict: Strict = False,
     quiet: Quiet = False,
@@ -50,6 +59,7 @@ def validate(
                 progress=progress,
                 checks=not no_checks,
                 strict=strict,
+                save_results=save_results,
             )
         )
     if as_json:
