@@ -209,32 +209,45 @@ def path_figure(
     return fig
 
 
-def summary_table(ax: Axes, rows: Sequence[tuple[str, str]], width: int = 80) -> list[Artist]:
+def summary_table(
+    ax: Axes, rows: Sequence[tuple[str, str]], fontsize: float = 8.0
+) -> list[Artist]:
     """A two-column table (quantity, value) filling the axes; long values wrap.
+
+    Values wrap at the number of characters the value column holds at ``fontsize`` with the
+    widest common glyphs (0.7 em, a conservative bound), so no text leaves its cell.
 
     Args:
         ax: Axes to draw in (its frame is switched off).
         rows: ``(quantity, value)`` pairs.
-        width: Characters per line of a value before it wraps.
+        fontsize: Font size (pt).
     """
     from matplotlib.transforms import Bbox  # noqa: PLC0415
 
     ax.set_axis_off()
+    widths = (0.24, 0.76)
+    figure = ax.get_figure(root=True)
+    inches = figure.get_figwidth() if figure is not None else 8.0
+    axes_pt = ax.get_position().width * inches * 72.0
+    chars = [max(8, int(w * axes_pt / (0.7 * fontsize)) - 2) for w in widths]
     wrapped = [
-        (name, "\n".join(textwrap.wrap(value, width, break_long_words=True) or [""]))
-        for name, value in rows
+        tuple(
+            "\n".join(textwrap.wrap(text, n, break_long_words=True) or [""])
+            for text, n in zip(row, chars, strict=True)
+        )
+        for row in rows
     ]
-    lines = [max(v.count("\n"), n.count("\n")) + 1 for n, v in wrapped]
+    lines = [max(cell.count("\n") for cell in row) + 1 for row in wrapped]
     unit = 1.0 / max(sum(lines), 1)
     table = ax.table(
         cellText=[list(r) for r in wrapped],
-        colWidths=(0.26, 0.74),
+        colWidths=widths,
         cellLoc="left",
         loc="upper center",
         bbox=Bbox.from_bounds(0.0, 0.0, 1.0, 1.0),
     )
     table.auto_set_font_size(False)
-    table.set_fontsize(8)
+    table.set_fontsize(fontsize)
     for (row, _), cell in table.get_celld().items():
         cell.set_height(unit * lines[row])
         cell.PAD = 0.02
