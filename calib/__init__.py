@@ -1,7 +1,15 @@
 """Calibration jobs, plots and the ``calib`` command line (uses :mod:`replay`, :mod:`formats`)."""
 
 from calib.bounds import Bounds, bounds_for, ratio_crlb_for
-from calib.comparing import VariantMetrics, compare_variants, inner_loop_comparison, metrics
+from calib.comparing import (
+    SETTLE_SHARE,
+    VariantMetrics,
+    carried_share,
+    compare_variants,
+    inner_loop_comparison,
+    inner_loop_note,
+    metrics,
+)
 from calib.crlb import Crlb, WallRunData, WallRunDataError, ratio_crlb
 from calib.errors import EXPECTED_ERRORS, CalibError, ExitCode, NotConvergedError
 from calib.estimate import (
@@ -47,7 +55,14 @@ from calib.planning import (
 )
 from calib.plans import Plan, plan
 from calib.replaying import VariantReplay, replay_variants
-from calib.report import Report, build_report
+from calib.report import Calibration, Report, build_report, calibration_for, path_page, tracks
+from calib.results_dir import (
+    estimate_results,
+    report_results,
+    save_results,
+    trajectory_writers,
+    validation_results,
+)
 from calib.robot_config import find_robot_file, resolve_robot, robot_from_sim, sim_config
 from calib.simulation import (
     RunSummary,
@@ -65,6 +80,16 @@ from calib.sources import (
     pose_series,
     sonar_series,
 )
+from calib.trajectory import (
+    LateralError,
+    Trajectory,
+    aligned,
+    dead_reckoned,
+    lateral_error,
+    ratio_split,
+    reference_trajectory,
+    wall_lateral_error,
+)
 from calib.validation import Validation, run_validation, validate
 from calib.variants import Variant, grid, parse_variant, robot_for
 
@@ -76,9 +101,11 @@ __all__ = [
     "RATIO_REFUSED",
     "SCALE_POOR",
     "SCALE_REFUSED",
+    "SETTLE_SHARE",
     "WHEELBASE_REFUSED",
     "Bounds",
     "CalibError",
+    "Calibration",
     "Crlb",
     "DriveFit",
     "Estimate",
@@ -91,6 +118,7 @@ __all__ = [
     "Extraction",
     "ImuFrameError",
     "InnerLoopRun",
+    "LateralError",
     "LengthPlan",
     "LsqEstimate",
     "LsqResult",
@@ -106,6 +134,7 @@ __all__ = [
     "RunDataError",
     "RunSummary",
     "SimulationReport",
+    "Trajectory",
     "TurnPlan",
     "Validation",
     "Variant",
@@ -117,33 +146,44 @@ __all__ = [
     "__version__",
     "absolute_measurements",
     "adaptation_inputs",
+    "aligned",
     "bounds_for",
     "build_report",
+    "calibration_for",
+    "carried_share",
     "compare_variants",
+    "dead_reckoned",
     "drive_inputs",
     "estimate_gains",
     "estimate_lsq",
     "estimate_lsq_runs",
+    "estimate_results",
     "find_robot_file",
     "grid",
     "identify_drives",
     "imu_series",
     "inner_loop_comparison",
+    "inner_loop_note",
     "inner_loop_runs",
     "laser_series",
+    "lateral_error",
     "lsq_ratio_sigma",
     "metrics",
     "mrac_ratio_sigma",
     "orientation_noise",
     "parse_variant",
+    "path_page",
     "plan",
     "plan_length",
     "plan_turns",
     "pose_series",
     "ratio_crlb",
     "ratio_crlb_for",
+    "ratio_split",
     "recommend",
+    "reference_trajectory",
     "replay_variants",
+    "report_results",
     "resolve_robot",
     "robot_for",
     "robot_from_sim",
@@ -154,12 +194,17 @@ __all__ = [
     "run_method",
     "run_methods",
     "run_validation",
+    "save_results",
     "sim_config",
     "simulate_scenario",
     "sonar_series",
     "supported_methods",
+    "tracks",
+    "trajectory_writers",
     "turns_bounds",
     "validate",
+    "validation_results",
+    "wall_lateral_error",
     "wall_run_data",
     "write_simulated_log",
 ]

@@ -89,6 +89,9 @@ def save_results(folder: Path, writers: Sequence[Writer]) -> tuple[Path, ...]:
             for name, write in writers:
                 try:
                     write(staging / name)
+                except OutputError as err:  # name the file in DIR, not the staging copy
+                    message = str(err).replace(str(staging / name), str(folder / name))
+                    raise OutputError(message) from err
                 except OSError as err:
                     raise OutputError(f"{folder / name}: cannot write ({_reason(err)})") from err
             for name in names:

@@ -100,6 +100,12 @@ from formats.run import (
 from formats.topic_map import (
     HEADING_TYPES,
 )
+from formats.trajectory_files import (
+    TRAJECTORY_CSV_HEADER,
+    tum_rows,
+    write_trajectory_csv,
+    write_tum,
+)
 
 __all__ = [
     "CSV_COLUMNS",
@@ -110,6 +116,7 @@ __all__ = [
     "MULTIPLIER_KEYS",
     "READERS",
     "ROS1_RANGE",
+    "TRAJECTORY_CSV_HEADER",
     "WRITERS",
     "AbsoluteSeries",
     "AdaptationParams",
@@ -162,6 +169,7 @@ __all__ = [
     "robot_yaml",
     "ros2_wal_files",
     "sha256_of",
+    "tum_rows",
     "unwrap_counts",
     "update_controller_file",
     "write_csv_log",
@@ -170,4 +178,6 @@ __all__ = [
     "write_mcap",
     "write_ros1",
     "write_ros2",
+    "write_trajectory_csv",
+    "write_tum",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated
@@ -131,9 +132,13 @@ def _print_table(rows: list) -> None:  # type: ignore[type-arg]
         table.add_row(
             f"{r.name} ({'off' if r.adapt == 'off' else r.law})",
             f"{r.c_right:.6f} [{r.ci95_low:.6f}, {r.ci95_high:.6f}]",
-            f"{r.settle_distance_m:.2f} / {r.settle_time_s:.1f}",
+            (
+                "not settled"
+                if math.isnan(r.settle_distance_m)
+                else f"{r.settle_distance_m:.2f} / {r.settle_time_s:.1f}"
+            ),
             f"{r.rms_orientation_rad * 57.29577951308232:.3f}",
             f"{r.final_contour_m * 1000:.1f}",
-            f"{r.jitter:.2e}",
+            "-" if math.isnan(r.jitter) else f"{r.jitter:.2e}",
         )
     Console(width=120).print(table)

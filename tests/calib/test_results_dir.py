@@ -114,7 +114,9 @@ def test_a_failed_save_leaves_no_folder_and_no_file(tmp_path, monkeypatch):
     out = tmp_path / "a" / "b"
     result = runner.invoke(app, ["estimate", str(WALL), "--save-results", str(out)])
     assert result.exit_code == ExitCode.INVALID_INPUT
-    assert "cannot write (No space left on device)" in result.stderr
+    assert result.stderr.strip() == (
+        f"calib: error: {out / 'wall_taped.calibrated.tum'}: cannot write (No space left on device)"
+    )
     assert list(tmp_path.iterdir()) == []
 
 
