@@ -5,14 +5,14 @@ Per variant (all from the replay of controller-notes §5):
 - ``c_right`` and ``ci95``: the gain the law converges to and its 95 % interval;
 - ``settle_distance_m`` / ``settle_time_s``: travel and time after which the law carries
   at most :data:`SETTLE_SHARE` (10 %) of an initial gain error for the rest of the run
-  (NaN: it did not settle within the run). The law is affine in its starting parameter, so
-  the share it still carries after each adaptation step is exactly the sensitivity
-  ``|dp(k) / dp(0)|`` of the replayed parameter to the parameter it started from (two
-  replays that differ only in the start); that depends on the run's adaptation inputs
-  (``u1``, the allowed steps) and the law, not on the orientation noise, so the measure means
-  the same on a noisy log: how far the robot drives before this law has forgotten an
-  initial error (the integral law forgets it by ``1/sqrt(1 + gamma u1^2)`` per step, so a
-  higher gamma settles sooner). ``adapt=off`` never settles;
+  (NaN: it did not settle within the run), the share measured by the law's Lyapunov
+  function over its parameter and heading errors (:func:`carried_share`). The law is affine
+  in its starting parameter, so that share is exact from two replays that differ only in
+  the start; it depends on the run's adaptation inputs (``u1``, the allowed steps) and the
+  law, not on the orientation noise, so the measure means the same on a noisy log: how far
+  the robot drives before this law has forgotten an initial error (the integral law
+  forgets it by ``1/sqrt(1 + gamma u1^2)`` per step, so a higher gamma settles sooner).
+  ``adapt=off`` never settles;
 - ``rms_orientation_rad``: RMS counterfactual orientation error over the run;
 - ``final_contour_m``: counterfactual lateral offset at the end, the integral of
   ``sin(theta)`` over the centre travel (trapezoid between orientations);
@@ -84,9 +84,16 @@ SETTLE_SHARE = 0.1
 def carried_share(run: RunLog, robot: Robot, variants: list[Variant]) -> list[FloatArray]:
     """Share of an initial gain error each variant's law still carries after each step.
 
-    ``|dp(k) / dp(0)|`` (dimensionless, shape ``(K,)`` per variant, on the orientation times
-    of :func:`calib.replaying.replay_variants`), from two replays differing only in the
-    starting parameter (the replay is affine in it, so the difference is exact). ``adapt=off``
+    The law's state is its parameter error ``dp`` and the heading tracking error ``de``
+    (``theta_m - theta``, rad); the Lyapunov function of the adaptive law,
+    ``V = dp^2 / gamma + de^2`` (controller-notes §3: the hyperstability bound is
+    ``dp(0)^2 / (2 gamma)``), swaps between the two as the law oscillates, so a parameter
+    passing through its fixed point while the heading is still off does not count as
+    forgotten. The share is ``sqrt(gamma V) / |dp(0)| = sqrt(s_p^2 + gamma s_e^2)`` with the
+    sensitivities ``s_p = dp(k)/dp(0)`` and ``s_e = de(k)/dp(0)`` (1/rad, ``gamma`` the integral
+    gain, 1/rad^2), from two replays differing only in the starting parameter (the replay is
+    affine in it, so the differences are exact). Dimensionless, shape ``(K,)`` per variant,
+    on the orientation times of :func:`calib.replaying.replay_variants`; ``adapt=off``
     carries all of it (1).
 
     Raises:
@@ -112,7 +119,9 @@ def carried_share(run: RunLog, robot: Robot, variants: list[Variant]) -> list[Fl
             gamma=config.gamma,
             gamma_p=config.effective_gamma_p,
         )
-        out.append(np.abs(trace.p[1] - trace.p[0]) / delta)
+        dp = (trace.p[1] - trace.p[0]) / delta
+        de = (trace.theta_cf[1] - trace.theta_cf[0]) / delta  # -d(tracking error)/dp(0)
+        out.append(np.sqrt(dp**2 + config.gamma * de**2))
     return out
 
 

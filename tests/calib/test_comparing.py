@@ -80,8 +80,8 @@ def _rank(distance: float) -> float:
 def test_a_higher_integral_gamma_settles_sooner_on_a_long_noisy_run(seed):
     # A 60 m wall run recorded with the adaptive controller running (sonar noise, outliers,
     # roughness): the integral law forgets an initial error by 1/sqrt(1 + gamma u1^2) per
-    # step, so over 60 m the two highest gammas settle (the higher first) and the lowest
-    # ones do not.
+    # step, so over 60 m the two highest gammas settle (the higher first, about 24 and 44 m)
+    # and the lowest ones do not.
     result = simulate_wall(1.004, seed=seed, distance=60.0, adapt=True)
     run, robot = run_log_from_sim(result), robot_from_sim(result.config)
     variants = [parse_variant(f"g{g}:law=integral,gamma={g}") for g in GAMMAS]
@@ -113,7 +113,12 @@ def test_settle_order_is_monotone_on_the_sample_log():
     assert math.isnan(off.jitter)
     ranks = [_rank(r.settle_distance_m) for r in rows]
     assert ranks == sorted(ranks, reverse=True)
-    assert sum(math.isfinite(x) for x in ranks) >= 3  # gammas from 0.3 up settle in 8 m
+    assert sum(math.isfinite(x) for x in ranks) >= 3  # gammas from 1 up settle in 8 m
+    # the example, under the robot file's PI law: in order, the unsettled last
+    pi = [parse_variant(f"g{g}:gamma={g}") for g in (0.005, 0.02, 0.1, 1.0)]
+    ranks = [_rank(r.settle_distance_m) for r in compare_variants(run, robot, pi)[1]]
+    assert ranks == sorted(ranks, reverse=True)
+    assert math.isfinite(ranks[-1])
 
 
 def test_the_carried_share_does_not_depend_on_the_noise():
