@@ -155,16 +155,14 @@ def plot_paths(ax: Axes, trajectories: Sequence[Trajectory]) -> list[Artist]:
     return artists
 
 
-def plot_lateral_error(
-    ax: Axes, errors: Sequence[tuple[str, LateralError]], against: str
-) -> list[Artist]:
+def plot_lateral_error(ax: Axes, errors: Sequence[tuple[str, LateralError]]) -> list[Artist]:
     """Lateral error (m) of each dead reckoning against distance travelled (m)."""
     artists: list[Artist] = []
     for label, err in errors:
         artists += ax.plot(err.distance, err.error, label=label)
     artists.append(ax.axhline(0.0, color="k", lw=0.8))
     ax.set_xlabel("distance travelled (m)")
-    ax.set_ylabel(f"lateral error against the {against} (m)")
+    ax.set_ylabel("lateral error (m)")
     return artists
 
 
@@ -200,7 +198,7 @@ def path_figure(
     path_ax.grid(visible=True, alpha=0.3)
     path_ax.legend(fontsize=8)
     if errors:
-        plot_lateral_error(lateral_ax, errors, against)
+        plot_lateral_error(lateral_ax, errors)
         lateral_ax.set_title(f"(b) lateral error against the {against}")
         lateral_ax.grid(visible=True, alpha=0.3)
         lateral_ax.legend(fontsize=8)

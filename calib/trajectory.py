@@ -15,7 +15,7 @@ Pure functions over the run model; no files, no plotting. Conventions (REP-103, 
   (its own frame and stamps).
 - Lateral error (:func:`lateral_error`, :func:`wall_lateral_error`): dead-reckoned minus
   reference position along the reference's left normal (m, positive when the dead
-  reckoning is to the left), against the distance travelled along the reference (m).
+  reckoning is to the left), against the distance the dead reckoning travelled (m).
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ class LateralError:
     """A lateral error against distance travelled.
 
     Attributes:
-        distance: Distance travelled along the reference (m), shape ``(k,)``.
+        distance: Distance travelled by the dead reckoning (m), shape ``(k,)``.
         error: Dead-reckoned minus reference lateral position (m, positive left), ``(k,)``.
         against: What the reference was (``reference`` or ``wall``).
     """
@@ -176,14 +176,16 @@ def lateral_error(track: Trajectory, reference: Trajectory) -> LateralError:
     times) along the reference's left normal ``(-sin yaw, cos yaw)``.
 
     Returns:
-        Distance along the reference from that first pose (m) and the error (m); empty when
-        the two do not overlap in time.
+        Distance travelled by the dead reckoning from that first pose (m; a noisy
+        reference's own path length would grow with its jitter) and the error (m); empty
+        when the two do not overlap in time.
     """
     ref = aligned(reference, track)
     x = np.interp(ref.time_s, track.time_s, track.x)
     y = np.interp(ref.time_s, track.time_s, track.y)
     error = -(x - ref.x) * np.sin(ref.yaw) + (y - ref.y) * np.cos(ref.yaw)
-    return LateralError(ref.distance, error, "reference")
+    travelled = np.interp(ref.time_s, track.time_s, track.distance)
+    return LateralError(travelled - travelled[:1], error, "reference")
 
 
 def wall_lateral_error(track: Trajectory, series: AbsoluteSeries) -> LateralError:

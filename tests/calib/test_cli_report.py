@@ -159,7 +159,8 @@ def test_the_path_page_shows_a_drift_of_centimetres_over_metres():
     y = reference.get_ydata()
     low, high = path_ax.transData.transform([(0, np.min(y)), (0, np.max(y))])[:, 1]
     assert high - low > 0.6 * path_ax.bbox.height
-    assert "lateral error" in lateral_ax.get_ylabel()
+    assert lateral_ax.get_ylabel() == "lateral error (m)"
+    assert "against the reference" in lateral_ax.get_title()
     labels = [line.get_label() for line in lateral_ax.lines]
     assert labels[:2] == ["dead-reckoned, nominal", "dead-reckoned, calibrated"]
     nominal = lateral_ax.lines[0].get_ydata()

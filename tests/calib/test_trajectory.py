@@ -107,7 +107,7 @@ def test_lateral_error_of_a_straight_line_against_a_rotated_offset_reference():
     err = lateral_error(track, ref)
     # the reference's yaw is the x axis direction, so the error is 0.01 * along exactly
     np.testing.assert_allclose(err.error, 0.01 * along, atol=1e-12)
-    np.testing.assert_allclose(err.distance, np.hypot(5.0 / 100, 0.05 / 100) * np.arange(n))
+    np.testing.assert_allclose(err.distance, np.linspace(0.0, 5.0, n), atol=1e-12)  # the track's
     late = Trajectory(t + 100.0, ref.x, ref.y, ref.yaw)
     assert lateral_error(track, late).error.size == 0
 
