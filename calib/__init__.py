@@ -15,7 +15,15 @@ from calib.api_results import (
     ValidateResult,
 )
 from calib.bounds import Bounds, bounds_for, ratio_crlb_for
-from calib.comparing import VariantMetrics, compare_variants, inner_loop_comparison, metrics
+from calib.comparing import (
+    SETTLE_SHARE,
+    VariantMetrics,
+    carried_share,
+    compare_variants,
+    inner_loop_comparison,
+    inner_loop_note,
+    metrics,
+)
 from calib.crlb import Crlb, WallRunData, WallRunDataError, ratio_crlb
 from calib.documents import JSON_SCHEMA_VERSION
 from calib.errors import EXPECTED_ERRORS, CalibError, ExitCode, NotConvergedError
@@ -62,7 +70,14 @@ from calib.planning import (
 )
 from calib.plans import Plan, plan
 from calib.replaying import VariantReplay, replay_variants
-from calib.report import Report, build_report
+from calib.report import Calibration, Report, build_report, calibration_for, path_page, tracks
+from calib.results_dir import (
+    estimate_results,
+    report_results,
+    save_results,
+    trajectory_writers,
+    validation_results,
+)
 from calib.robot_config import (
     DEFAULTS_WARNING,
     GEOMETRY_KEYS,
@@ -90,6 +105,16 @@ from calib.sources import (
     pose_series,
     sonar_series,
 )
+from calib.trajectory import (
+    LateralError,
+    Trajectory,
+    aligned,
+    dead_reckoned,
+    lateral_error,
+    ratio_split,
+    reference_trajectory,
+    wall_lateral_error,
+)
 from calib.validation import Validation, run_validation, validate
 from calib.variants import Variant, grid, parse_variant, robot_for
 
@@ -107,10 +132,12 @@ __all__ = [
     "RATIO_REFUSED",
     "SCALE_POOR",
     "SCALE_REFUSED",
+    "SETTLE_SHARE",
     "WHEELBASE_REFUSED",
     "ApiUsageError",
     "Bounds",
     "CalibError",
+    "Calibration",
     "CompareResult",
     "Crlb",
     "DriveFit",
@@ -127,6 +154,7 @@ __all__ = [
     "ImuFrameError",
     "InnerLoopRun",
     "InspectResult",
+    "LateralError",
     "LengthPlan",
     "LsqEstimate",
     "LsqResult",
@@ -149,6 +177,7 @@ __all__ = [
     "RunSummary",
     "SimulateResult",
     "SimulationReport",
+    "Trajectory",
     "TurnPlan",
     "ValidateResult",
     "Validation",
@@ -161,34 +190,45 @@ __all__ = [
     "__version__",
     "absolute_measurements",
     "adaptation_inputs",
+    "aligned",
     "api",
     "bounds_for",
     "build_report",
+    "calibration_for",
+    "carried_share",
     "compare_variants",
+    "dead_reckoned",
     "drive_inputs",
     "estimate_gains",
     "estimate_lsq",
     "estimate_lsq_runs",
+    "estimate_results",
     "find_robot_file",
     "grid",
     "identify_drives",
     "imu_series",
     "inner_loop_comparison",
+    "inner_loop_note",
     "inner_loop_runs",
     "laser_series",
+    "lateral_error",
     "lsq_ratio_sigma",
     "metrics",
     "mrac_ratio_sigma",
     "orientation_noise",
     "parse_variant",
+    "path_page",
     "plan",
     "plan_length",
     "plan_turns",
     "pose_series",
     "ratio_crlb",
     "ratio_crlb_for",
+    "ratio_split",
     "recommend",
+    "reference_trajectory",
     "replay_variants",
+    "report_results",
     "resolve",
     "resolve_robot",
     "robot_for",
@@ -200,12 +240,17 @@ __all__ = [
     "run_method",
     "run_methods",
     "run_validation",
+    "save_results",
     "sim_config",
     "simulate_scenario",
     "sonar_series",
     "supported_methods",
+    "tracks",
+    "trajectory_writers",
     "turns_bounds",
     "validate",
+    "validation_results",
+    "wall_lateral_error",
     "wall_run_data",
     "write_simulated_log",
 ]

@@ -53,6 +53,8 @@ class EstimateJob:
             recommended one is written) or ``auto`` (``mrac`` for one run whose heading
             source is the sonars, else ``lsq``).
         more_logs: Further logs of the same robot, pooled into one estimate (``lsq``).
+        save_results: Folder for ``--save-results`` (:func:`calib.results_dir.estimate_results`),
+            or None.
     """
 
     log: Path
@@ -66,6 +68,7 @@ class EstimateJob:
     strict: bool = False
     method: str = "auto"
     more_logs: tuple[Path, ...] = ()
+    save_results: Path | None = None
 
     @property
     def logs(self) -> tuple[Path, ...]:
@@ -388,7 +391,7 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
         )
         results = tuple(target if r.method == target.method else r for r in results)
         chosen = target if chosen is not None else None
-    return EstimateOutcome(
+    outcome = EstimateOutcome(
         results=results,
         chosen=chosen,
         why=why,
@@ -405,6 +408,11 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
         robot_warnings=tuple(dict.fromkeys(w for d in described for w in d.warnings)),
         mapping=runs[0].metadata.mapping,
     )
+    if job.save_results is not None:
+        from calib.results_dir import estimate_results  # noqa: PLC0415 - lazy matplotlib
+
+        estimate_results(job.save_results, outcome, job.logs, runs, robots)
+    return outcome
 
 
 ODOMETRY_SEPARATION_TOLERANCE = 0.25

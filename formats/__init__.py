@@ -114,6 +114,12 @@ from formats.run import (
 from formats.topic_map import (
     HEADING_TYPES,
 )
+from formats.trajectory_files import (
+    TRAJECTORY_CSV_HEADER,
+    tum_rows,
+    write_trajectory_csv,
+    write_tum,
+)
 from formats.urdf import (
     UrdfGeometry,
     load_urdf_geometry,
@@ -129,6 +135,7 @@ __all__ = [
     "READERS",
     "ROS1_RANGE",
     "ROS_KEYS",
+    "TRAJECTORY_CSV_HEADER",
     "WRITERS",
     "AbsoluteSeries",
     "AdaptationParams",
@@ -190,6 +197,7 @@ __all__ = [
     "robot_yaml",
     "ros2_wal_files",
     "sha256_of",
+    "tum_rows",
     "unwrap_counts",
     "update_controller_file",
     "wheel_angles",
@@ -200,4 +208,6 @@ __all__ = [
     "write_mcap",
     "write_ros1",
     "write_ros2",
+    "write_trajectory_csv",
+    "write_tum",
 ]

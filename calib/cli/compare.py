@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated
@@ -24,7 +25,7 @@ from calib.cli.common import (
     variants_from,
 )
 from calib.cli.robot_options import resolve_for, with_robot_options
-from calib.comparing import compare_variants, inner_loop_comparison
+from calib.comparing import compare_variants, inner_loop_comparison, inner_loop_note
 from calib.loading import load_run
 from calib.robot_config import RobotOptions
 
@@ -87,6 +88,7 @@ def compare(
         doc = {
             "drives": {"left": asdict(fit.left), "right": asdict(fit.right)},
             "inner_loop": [asdict(r) for r in runs],
+            "note": inner_loop_note(fit, runs),
         }
         if as_json:
             echo_json(doc | source, kind="inner_loop")
@@ -105,6 +107,9 @@ def compare(
                     f"disturbance: final heading {r.residual_heading_rad:.4f} rad, contour "
                     f"{r.residual_contour_m * 1000:.1f} mm"
                 )
+            note = inner_loop_note(fit, runs)
+            if note is not None:
+                typer.echo(f"note: {note}")
 
 
 def _print_table(rows: list) -> None:  # type: ignore[type-arg]
@@ -125,9 +130,13 @@ def _print_table(rows: list) -> None:  # type: ignore[type-arg]
         table.add_row(
             f"{r.name} ({'off' if r.adapt == 'off' else r.law})",
             f"{r.c_right:.6f} [{r.ci95_low:.6f}, {r.ci95_high:.6f}]",
-            f"{r.settle_distance_m:.2f} / {r.settle_time_s:.1f}",
+            (
+                "not settled"
+                if math.isnan(r.settle_distance_m)
+                else f"{r.settle_distance_m:.2f} / {r.settle_time_s:.1f}"
+            ),
             f"{r.rms_orientation_rad * 57.29577951308232:.3f}",
             f"{r.final_contour_m * 1000:.1f}",
-            f"{r.jitter:.2e}",
+            "-" if math.isnan(r.jitter) else f"{r.jitter:.2e}",
         )
     Console(width=120).print(table)

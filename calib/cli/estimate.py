@@ -82,6 +82,15 @@ def estimate(
     force: Annotated[
         bool, typer.Option(help="Write the gain file even when the estimate did not converge.")
     ] = False,
+    save_results: Annotated[
+        Path | None,
+        typer.Option(
+            "--save-results",
+            metavar="DIR",
+            help="Also write the JSON result, the path figure and the dead-reckoned "
+            "trajectories (TUM and CSV) into DIR.",
+        ),
+    ] = None,
     no_checks: NoChecks = False,
     strict: Strict = False,
     quiet: Quiet = False,
@@ -113,6 +122,7 @@ def estimate(
                 strict=strict,
                 method=method.value,
                 more_logs=tuple(logs[1:]),
+                save_results=save_results,
             )
         )
     for note in job.robot_warnings:

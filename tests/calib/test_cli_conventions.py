@@ -560,7 +560,8 @@ def test_controller_names_the_node_of_the_controller_yaml(bare_log, tmp_path, re
     # Two candidate nodes and no --controller: refused, naming both.
     result = runner.invoke(app, ["inspect", str(bare_log), "--controller-yaml", str(controllers)])
     assert result.exit_code == 3
-    assert "left_base" in result.output and "right_base" in result.output
+    assert "left_base" in result.output
+    assert "right_base" in result.output
 
 
 def test_controller_without_its_yaml_is_a_usage_error(bare_log):
