@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from calib.comparing import VariantMetrics
+from calib.comparing import VariantMetrics, inner_loop_document
 from calib.documents import document, plan_document
 from calib.errors import CalibError
 from calib.exporting import ExportOutcome
@@ -395,14 +395,7 @@ class CompareResult(_Shown):
         source = {"geometry_source": self.geometry_source}
         lines = [document(r.as_dict() | source, "variant") for r in self.result]
         if self.inner_loop is not None:
-            fit, runs = self.inner_loop
-            doc = {
-                "drives": {
-                    "left": dataclasses.asdict(fit.left),
-                    "right": dataclasses.asdict(fit.right),
-                },
-                "inner_loop": [dataclasses.asdict(r) for r in runs],
-            }
+            doc = inner_loop_document(*self.inner_loop)
             lines.append(document(doc | source, "inner_loop"))
         return lines
 

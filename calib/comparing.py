@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -199,6 +200,15 @@ def inner_loop_comparison(run: RunLog, robot: Robot) -> tuple[DriveFit, tuple[In
     travel = np.interp(est.extraction.inputs.time, run.time, centre)
     recorded = (travel, est.extraction.theta_corrected)
     return fit, inner_loop_runs(fit, robot, ratio, distance, recorded)
+
+
+def inner_loop_document(fit: DriveFit, runs: tuple[InnerLoopRun, ...]) -> dict[str, Any]:
+    """The JSON document of ``compare --inner-loop``: the drives, the runs and the note."""
+    return {
+        "drives": {"left": asdict(fit.left), "right": asdict(fit.right)},
+        "inner_loop": [asdict(r) for r in runs],
+        "note": inner_loop_note(fit, runs),
+    }
 
 
 def inner_loop_note(fit: DriveFit, runs: tuple[InnerLoopRun, ...]) -> str | None:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated
 
@@ -25,7 +24,12 @@ from calib.cli.common import (
     variants_from,
 )
 from calib.cli.robot_options import resolve_for, with_robot_options
-from calib.comparing import compare_variants, inner_loop_comparison, inner_loop_note
+from calib.comparing import (
+    compare_variants,
+    inner_loop_comparison,
+    inner_loop_document,
+    inner_loop_note,
+)
 from calib.loading import load_run
 from calib.robot_config import RobotOptions
 
@@ -85,13 +89,8 @@ def compare(
         _print_table(rows)
     if inner is not None:
         fit, runs = inner
-        doc = {
-            "drives": {"left": asdict(fit.left), "right": asdict(fit.right)},
-            "inner_loop": [asdict(r) for r in runs],
-            "note": inner_loop_note(fit, runs),
-        }
         if as_json:
-            echo_json(doc | source, kind="inner_loop")
+            echo_json(inner_loop_document(fit, runs) | source, kind="inner_loop")
         else:
             for side, w in (("left", fit.left), ("right", fit.right)):
                 typer.echo(

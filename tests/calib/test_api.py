@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import re
 import shutil
 from pathlib import Path
@@ -222,7 +223,9 @@ def test_compare_matches_cli_json_lines():
     assert list(frame.columns) == [f.name for f in dataclasses.fields(VariantMetrics)]
     assert plain(r.summary()) == lines
     for key in ("c_right", "settle_distance_m", "final_contour_m", "jitter"):
-        assert frame[key].tolist() == [row[key] for row in lines], key
+        # The frame has NaN where the JSON has null (a variant that did not settle).
+        column = [None if math.isnan(v) else v for v in frame[key].tolist()]
+        assert column == [row[key] for row in lines], key
     on_axes(r)
     on_axes(r, quantity="orientation")
     assert len(r.figure().axes) == 2

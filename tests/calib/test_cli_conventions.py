@@ -25,6 +25,7 @@ from calib.errors import ExitCode
 from calib.robot_config import DEFAULTS_WARNING, RobotOptions
 from formats.gains import write_gains
 from tests.formats.test_gains import GAINS
+from tests.formats.test_urdf import TB3 as TURTLEBOT3_URDF
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[2]
@@ -224,9 +225,12 @@ def test_every_flag_reaches_the_robot_of_every_log_command(
     wall_log, gains_file, tmp_path, resolved, command
 ):
     controller = tmp_path / "controllers.yaml"
-    controller.write_text("diff_drive_controller:\n  ros__parameters: {}\n")
+    controller.write_text(
+        "diff_drive_controller:\n  ros__parameters:\n    wheel_separation: 0.5\n"
+        "    wheel_radius: 0.076\n"
+    )
     urdf = tmp_path / "robot.urdf"
-    urdf.write_text('<robot name="r"/>\n')
+    urdf.write_text(TURTLEBOT3_URDF)
     robot_file = wall_log.with_name("wall.robot.yaml")
     flags = [a for flag, (_, topic) in TOPIC_FLAGS.items() for a in (flag, topic)]
     args = _log_commands(wall_log, gains_file, tmp_path)[command]
