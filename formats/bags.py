@@ -1,16 +1,20 @@
-"""ROS 1 bags and ROS 2 bags (sqlite3 and mcap storage), through rosbags.
+"""ROS 1 bags and ROS 2 bags (sqlite3 and mcap storage): the decoding loop and the writers.
 
 - ROS 1: :mod:`formats.ros1_scan` reads any name, bz2/lz4 chunks, and the intact prefix of a
   truncated bag, with bounded memory.
-- ROS 2: a bag folder with ``metadata.yaml``, or a bare ``.db3``/``.mcap`` storage file.
-  sqlite3 storage is read by :mod:`formats.ros2_sqlite` (paths with ``%``, ``#``, ``?``,
-  WAL rows, truncated or damaged files); mcap storage by :mod:`formats.ros2_mcap` (the
-  bare MCAP scanner: limits, CRC checks, truncated files), a compressed bag through rosbags.
+- ROS 2: a bag folder with ``metadata.yaml`` (any version), a folder of storage files
+  without one, or a bare ``.db3``/``.mcap`` storage file, opened by
+  :func:`formats.ros2_bag.open_ros2_bag`: sqlite3 storage by :mod:`formats.ros2_sqlite`
+  (paths with ``%``, ``#``, ``?``, WAL rows, truncated or damaged files), mcap storage by
+  :mod:`formats.ros2_mcap` (the bare MCAP scanner: limits, CRC checks, truncated files),
+  file- or message-compressed bags by :mod:`formats.ros2_compression`.
+
+Messages are decoded with the bag's own definitions (:mod:`formats.msgdefs`); topics of
+recorded service events (``*/_service_event``) are never decoded nor mapped.
 """
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import re
 import shutil
@@ -24,9 +28,9 @@ from typing import TYPE_CHECKING, Any
 
 from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
 from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
-from formats.ros2_mcap import open_mcap_bag
-from formats.ros2_sqlite import open_sqlite_bag, ros2_wal_files
-from formats.ros2_storage import bag_storage
+from formats.msgdefs import Decoders, is_service_event, typestore
+from formats.ros2_bag import open_ros2_bag
+from formats.ros2_sqlite import ros2_wal_files
 from formats.ros_common import RunAccumulator, TopicInfo, normalize_type, resolve_topics
 from formats.ros_write import atomic_output, ros_events
 
@@ -65,23 +69,11 @@ def sha256_of(path: Path) -> str:
     return digest.hexdigest()
 
 
-@functools.cache
-def typestore(ros: int) -> Any:
-    """Rosbags' ROS 1 (Noetic) or ROS 2 (Humble) typestore, built once per process.
-
-    A new typestore compiles its (de)serializers again on first use of each type, which
-    costs more than reading a small log; the store is never modified, so one is shared.
-    """
-    from rosbags.typesys import Stores, get_typestore  # noqa: PLC0415
-
-    return get_typestore(Stores.ROS1_NOETIC if ros == 1 else Stores.ROS2_HUMBLE)
-
-
 def _read(
     path: Path,
     robot: Robot,
     reader: Any,
-    decode: Callable[[bytes, str], Any],
+    decoders: Decoders,
     fmt: str,
     sha: str,
     progress: Progress | None,
@@ -92,9 +84,10 @@ def _read(
 
     Outside ``strict``, a message that cannot be decoded (a damaged page or record the
     storage did not notice) is dropped; one :class:`~formats.errors.DamagedLogWarning` per
-    topic says how many. With ``strict`` the first one is an error.
+    topic says how many. With ``strict`` the first one is an error. Service-event topics
+    are left out.
     """
-    connections = reader.connections
+    connections = [c for c in reader.connections if not is_service_event(c.topic, c.msgtype)]
     topics: dict[str, TopicInfo] = {}
     for c in connections:
         old = topics.get(c.topic)
@@ -103,9 +96,11 @@ def _read(
 
     undecodable: dict[str, tuple[int, str, str]] = {}  # topic: (count, type, first error)
 
-    def decoded(topic: str, msgtype: str, raw: bytes) -> Any:
+    def decoded(con: Any, raw: bytes) -> Any:
+        topic, msgtype = con.topic, con.msgtype
+        decode = decoders.decoder(topic, con.definition)  # LogFormatError: no definition
         try:
-            return decode(raw, msgtype)
+            return decode(raw)
         except Exception as err:  # rosbags raises several unrelated types
             if strict:
                 raise LogFormatError(
@@ -118,7 +113,7 @@ def _read(
     def peek(topic: str) -> Any:
         wanted = [c for c in connections if c.topic == topic]
         for con, _, raw in reader.messages(connections=wanted):
-            message = decoded(topic, con.msgtype, raw)
+            message = decoded(con, raw)
             if message is not None:
                 undecodable.pop(topic, None)  # counted again by the full read
                 return message
@@ -130,7 +125,7 @@ def _read(
     wanted = [c for c in connections if acc.wants(c.topic)]
     total = sum(c.msgcount for c in wanted)
     for done, (con, stamp, raw) in enumerate(reader.messages(connections=wanted), 1):
-        message = decoded(con.topic, con.msgtype, raw)
+        message = decoded(con, raw)
         if message is not None:
             acc.add(con.topic, stamp, message)
         if progress is not None and done % _PROGRESS_EVERY == 0:
@@ -178,7 +173,6 @@ def read_ros1(
     from formats.ros1_scan import Ros1Bag  # noqa: PLC0415
 
     robot = robot or RobotType()
-    store = typestore(1)
     try:
         with path.open("rb") as stream:
             bag = Ros1Bag(path, stream, limits or DEFAULT_LIMITS, Damage(path, strict))
@@ -186,7 +180,7 @@ def read_ros1(
                 path,
                 robot,
                 bag,
-                store.deserialize_ros1,
+                Decoders(path, 1),
                 "ros1",
                 sha256_of(path),
                 progress,
@@ -266,52 +260,22 @@ def read_ros2(
     from formats.robot import Robot as RobotType  # noqa: PLC0415
 
     robot = robot or RobotType()
-    store = typestore(2)
-    storage = bag_storage(path)
     sha = sha256_of(path)
     try:
-        if storage.storage == "sqlite3" and storage.compression != "file":
-            with open_sqlite_bag(path, storage, strict=strict) as bag:
-                return _read(
-                    path, robot, bag, store.deserialize_cdr, "ros2", sha, progress, strict=strict
-                )
-        if storage.storage == "mcap" and not storage.compression:
-            with open_mcap_bag(path, storage, strict=strict, limits=limits) as mcap_bag:
-                run = _read(
-                    path,
-                    robot,
-                    mcap_bag,
-                    store.deserialize_cdr,
-                    "ros2",
-                    sha,
-                    progress,
-                    strict=strict,
-                )
-                unchecked = mcap_bag.warn_unchecked
-        else:
-            from rosbags.rosbag2 import Reader  # noqa: PLC0415
-
-            with checkpointed(path) as readable, Reader(readable) as reader:
-                return _read(
-                    path,
-                    robot,
-                    reader,
-                    store.deserialize_cdr,
-                    "ros2",
-                    sha,
-                    progress,
-                    strict=strict,
-                )
+        with open_ros2_bag(path, strict=strict, limits=limits) as bag:
+            run = _read(path, robot, bag, Decoders(path, 2), "ros2", sha, progress, strict=strict)
+            unchecked = getattr(bag, "warn_unchecked", None)
     except LogFormatError:
         raise
-    except (MemoryError, OverflowError) as err:  # rosbags reads what a length field says
+    except (MemoryError, OverflowError) as err:  # a length field asking for too much
         raise LogFormatError(
             f"{path}: cannot read ROS 2 bag: a length or offset field is damaged (it asks for "
             f"more memory than there is: {type(err).__name__})"
         ) from err
     except Exception as err:
         raise LogFormatError(f"{path}: cannot read ROS 2 bag ({err})") from err
-    unchecked()
+    if unchecked is not None:
+        unchecked()
     return run
 
 

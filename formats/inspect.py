@@ -1,32 +1,41 @@
-"""What a log holds: format, topics, rates, the mapping the importer would use, warnings."""
+"""What a log holds: format, topics, rates, the mapping the importer would use, warnings.
+
+A log without a wheel source (no wheel ``sensor_msgs/JointState`` topic) is inspected like
+any other: :attr:`LogInspection.wheel_source` is None and a note says so (no error). Topics
+of recorded service events are listed with ``ignored`` set; they are never decoded. A
+topic's rate is shown only when its messages span at least :data:`MIN_RATE_SPAN_NS` (a
+burst written within a millisecond has no meaningful rate). MCAP chunks written without a
+CRC (rosbag2's writer never stores one) are an informational note, not a warning.
+"""
 
 from __future__ import annotations
 
 import warnings
 from collections import defaultdict
-from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from formats.bags import checkpointed
-from formats.errors import FormatError, LogFormatError
+from formats.errors import FormatError, LogFormatError, NoWheelSourceError
 from formats.limits import DEFAULT_LIMITS, Damage
+from formats.msgdefs import is_service_event
 from formats.registry import detect_format, read_log
-from formats.ros2_mcap import McapBag, open_mcap_bag
-from formats.ros2_sqlite import open_sqlite_bag, ros2_wal_files
-from formats.ros2_storage import BagStorage, bag_storage
+from formats.ros2_bag import open_ros2_bag
+from formats.ros2_sqlite import ros2_wal_files
 from formats.run import IntArray
 
 if TYPE_CHECKING:
     from formats.robot import Robot
     from formats.run import RunLog
 
-__all__ = ["LogInspection", "TopicSummary", "inspect_log"]
+__all__ = ["MIN_RATE_SPAN_NS", "LogInspection", "TopicSummary", "inspect_log"]
 
 _GAP_FACTOR = 5.0  # a wheel sample interval this many times the median is a gap
+MIN_RATE_SPAN_NS = 1_000_000
+"""Messages spanning less than this (1 ms) get no rate (NaN)."""
+SERVICE_EVENTS = "rosbag2 service events, never decoded"
 
 
 @dataclass(frozen=True)
@@ -37,13 +46,16 @@ class TopicSummary:
         name: Topic or column name.
         msgtype: Message type (``csv`` columns say ``column``).
         count: Messages (or non-empty cells).
-        rate_hz: Mean message rate over the topic's own span (Hz); NaN for fewer than two.
+        rate_hz: Mean message rate over the topic's own span (Hz); NaN for fewer than two
+            messages or a span under :data:`MIN_RATE_SPAN_NS`.
+        ignored: Why the importer ignores the topic (service events); empty otherwise.
     """
 
     name: str
     msgtype: str
     count: int
     rate_hz: float
+    ignored: str = ""
 
 
 @dataclass(frozen=True)
@@ -60,6 +72,10 @@ class LogInspection:
         error: Why the log cannot be imported (empty when it can).
         warnings: Gaps, WAL rows, non-monotonic stamps and other remarks.
         messages: ``(topic, count)`` the import used from each mapped topic.
+        wheel_source: The topic the wheel travel comes from; None when the log has none
+            (then ``error`` is empty and a note says so).
+        notes: Informational remarks (no wheel source, ignored topics, chunks stored
+            without a CRC).
     """
 
     path: Path
@@ -71,10 +87,12 @@ class LogInspection:
     error: str
     warnings: tuple[str, ...]
     messages: tuple[tuple[str, int], ...] = ()
+    wheel_source: str | None = None
+    notes: tuple[str, ...] = ()
 
 
 def _rate(times: IntArray) -> float:
-    if times.size < 2 or times[-1] == times[0]:
+    if times.size < 2 or times[-1] - times[0] < MIN_RATE_SPAN_NS:
         return float("nan")
     return float((times.size - 1) / ((times[-1] - times[0]) * 1e-9))
 
@@ -84,9 +102,10 @@ _Listing = tuple[dict[str, str], dict[str, list[int]], list[str]]
 
 
 def _unchecked(files: dict[Path, int]) -> list[str]:
-    """Remarks on MCAP chunks read without a stored CRC (count by file)."""
+    """Notes on MCAP chunks read without a stored CRC (count by file)."""
     return [
-        f"{file}: {n} MCAP chunks have no stored CRC; their data could not be checked for damage"
+        f"{file}: {n} MCAP chunks have no stored CRC (optional in MCAP; rosbag2's writer "
+        "never stores one), so their data was read unchecked"
         for file, n in files.items()
     ]
 
@@ -120,57 +139,37 @@ def _ros1_times(path: Path) -> _Listing:
     return types, times, []
 
 
-def _bag_times(path: Path, fmt: str) -> _Listing:
+def _ros2_times(path: Path) -> _Listing:
     types: dict[str, str] = {}
     times: dict[str, list[int]] = defaultdict(list)
-    storage = bag_storage(path) if fmt == "ros2" else None
     try:
-        notes = _list_bag(path, fmt, storage, types, times)
+        with open_ros2_bag(path) as bag:
+            for c in bag.connections:
+                types[c.topic] = c.msgtype
+            for con, stamp, _ in bag.messages():
+                times[con.topic].append(stamp)
+            unchecked = bag.unchecked() if hasattr(bag, "unchecked") else {}
     except FormatError:
         raise
-    except Exception as err:  # rosbags raises many unrelated types on a damaged bag
+    except Exception as err:  # a damaged bag can fail in many ways
         raise LogFormatError(
             f"{path}: cannot list topics ({type(err).__name__}: {err}); the bag may be damaged"
         ) from err
-    return types, times, notes
-
-
-def _list_bag(
-    path: Path,
-    fmt: str,
-    storage: BagStorage | None,
-    types: dict[str, str],
-    times: dict[str, list[int]],
-) -> list[str]:
-    """Fill ``types`` and ``times`` (per topic) from a bag; return notes on unchecked chunks."""
-    from rosbags.rosbag1 import Reader as Reader1  # noqa: PLC0415
-    from rosbags.rosbag2 import Reader as Reader2  # noqa: PLC0415
-
-    with ExitStack() as stack:
-        reader: Any
-        mcap_bag: McapBag | None = None
-        if storage is not None and storage.storage == "sqlite3" and storage.compression != "file":
-            reader = stack.enter_context(open_sqlite_bag(path, storage))
-        elif storage is not None and storage.storage == "mcap" and not storage.compression:
-            reader = mcap_bag = stack.enter_context(open_mcap_bag(path, storage))
-        else:
-            readable = stack.enter_context(checkpointed(path))
-            reader = stack.enter_context(Reader1(readable) if fmt == "ros1" else Reader2(readable))
-        for c in reader.connections:
-            types[c.topic] = c.msgtype
-        for con, stamp, _ in reader.messages():
-            times[con.topic].append(stamp)
-        return _unchecked(mcap_bag.unchecked()) if mcap_bag is not None else []
+    return types, times, _unchecked(unchecked)
 
 
 def _log_topics(path: Path, fmt: str) -> tuple[list[TopicSummary], float, list[str]]:
-    listing = {"mcap": _mcap_times, "ros1": _ros1_times}.get(fmt)
-    types, lists, notes = listing(path) if listing is not None else _bag_times(path, fmt)
+    listing = {"mcap": _mcap_times, "ros1": _ros1_times, "ros2": _ros2_times}[fmt]
+    types, lists, notes = listing(path)
     times = {k: np.sort(np.array(v, dtype=np.int64)) for k, v in lists.items()}
     empty = np.zeros(0, dtype=np.int64)
     topics = [
         TopicSummary(
-            name, types[name], int(times.get(name, empty).size), _rate(times.get(name, empty))
+            name,
+            types[name],
+            int(times.get(name, empty).size),
+            _rate(times.get(name, empty)),
+            SERVICE_EVENTS if is_service_event(name, types[name]) else "",
         )
         for name in sorted(types)
     ]
@@ -228,24 +227,29 @@ def inspect_log(path: Path, robot: Robot | None = None) -> LogInspection:
             f"{w.name}: {w.stat().st_size} bytes of WAL rows" for w in ros2_wal_files(path)
         ]
     error = ""
+    notes: list[str] = []
     mapping: tuple[tuple[str, str, str], ...] = ()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             run: RunLog | None = read_log(path, robot)
+        except NoWheelSourceError as err:
+            run = None
+            notes.append(f"no wheel source: {err}")
         except FormatError as err:
             error, run = str(err), None
-    remarks += [str(w.message) for w in caught]
+    remarks += [str(w.message) for w in caught if not _crc_note(str(w.message))]
     topics: list[TopicSummary] = []
     duration = float("nan")
     if fmt != "csv":
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # the import above reported them already
-                topics, duration, notes = _log_topics(path, fmt)
-            remarks += notes
+                topics, duration, listed = _log_topics(path, fmt)
+            notes += listed
         except FormatError as err:
             error = error or str(err)
+    notes += [f"topic {t.name} [{t.msgtype}]: ignored ({t.ignored})" for t in topics if t.ignored]
     if run is not None:
         mapping = run.metadata.mapping
         remarks += _gaps(run)
@@ -261,4 +265,20 @@ def inspect_log(path: Path, robot: Robot | None = None) -> LogInspection:
         error=error,
         warnings=tuple(dict.fromkeys(remarks)),
         messages=run.metadata.messages if run is not None else (),
+        wheel_source=_wheel_source(fmt, mapping) if run is not None else None,
+        notes=tuple(dict.fromkeys(notes)),
+    )
+
+
+def _wheel_source(fmt: str, mapping: tuple[tuple[str, str, str], ...]) -> str:
+    """The wheel topic of a mapping (the tick columns of a CSV log)."""
+    if fmt == "csv":
+        return "ticks_left, ticks_right"
+    return next((topic for role, topic, _ in mapping if role == "wheels"), "")
+
+
+def _crc_note(message: str) -> bool:
+    """Whether a reader's warning only says that chunks carry no CRC (a note here)."""
+    return message.endswith(
+        "MCAP chunks have no stored CRC; their data could not be checked for damage"
     )

@@ -1,11 +1,13 @@
 """Bare MCAP files: ROS 2 CDR messages with ``ros2msg`` schemas, or JSON messages.
 
-CDR messages are decoded with rosbags' ROS 2 typestore; JSON messages (as Foxglove tools
-write them, with ``jsonschema`` schemas) with a small decoder: the JSON object's fields are
-read by name like the ROS message's (``header.stamp.sec``/``nanosec``, or ``nsec``). The
-schema name gives the message type (``pkg/msg/Type`` or ``pkg/Type``). Chunks may be
-uncompressed, lz4 or zstd; they are read by :mod:`formats.mcap_scan` (CRC checks, recovery
-of a truncated file, resource limits).
+CDR messages are decoded with the definitions in the file's ``ros2msg``/``ros2idl`` schemas
+(:mod:`formats.msgdefs`; the fixed ROS 2 store when a schema carries none); JSON messages
+(as Foxglove tools write them, with ``jsonschema`` schemas) with a small decoder: the JSON
+object's fields are read by name like the ROS message's (``header.stamp.sec``/``nanosec``,
+or ``nsec``). The schema name gives the message type (``pkg/msg/Type`` or ``pkg/Type``).
+Chunks may be uncompressed, lz4 or zstd; they are read by :mod:`formats.mcap_scan` (CRC
+checks, recovery of a truncated file, resource limits). Topics of recorded service events
+(``*/_service_event``) are never decoded nor mapped.
 """
 
 from __future__ import annotations
@@ -16,10 +18,11 @@ from collections.abc import Collection
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from formats.bags import Progress, sha256_of, typestore
+from formats.bags import Progress, sha256_of
 from formats.errors import DamagedLogWarning, LogFormatError
 from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
-from formats.mcap_scan import McapFile
+from formats.mcap_scan import Channel, McapFile
+from formats.msgdefs import Decoders, is_service_event, typestore
 from formats.ros_common import (
     RunAccumulator,
     TopicInfo,
@@ -36,14 +39,14 @@ if TYPE_CHECKING:
 __all__ = ["read_mcap", "write_mcap"]
 
 
-def _decoder(path: Path, store: Any, encoding: str, msgtype: str, topic: str) -> Any:
-    if encoding == "cdr":
-        if msgtype not in store.types:
-            raise LogFormatError(f"{path}: topic {topic}: unknown message type {msgtype}")
-        return lambda data: store.deserialize_cdr(data, msgtype)
-    if encoding == "json":
+def _decoder(path: Path, decoders: Decoders, channel: Channel) -> Any:
+    if channel.encoding == "cdr":
+        return decoders.decoder(channel.topic, channel.definition)
+    if channel.encoding == "json":
         return lambda data: as_namespace(json.loads(data))
-    raise LogFormatError(f"{path}: topic {topic}: unsupported message encoding {encoding!r}")
+    raise LogFormatError(
+        f"{path}: topic {channel.topic}: unsupported message encoding {channel.encoding!r}"
+    )
 
 
 def read_mcap(
@@ -78,13 +81,15 @@ def read_mcap(
     from formats.robot import Robot as RobotType  # noqa: PLC0415
 
     robot = robot or RobotType()
-    store = typestore(2)
+    defs = Decoders(path, 2)
     damage = Damage(path, strict)
     try:
         with path.open("rb") as stream:
             log = McapFile(path, stream, limits or DEFAULT_LIMITS, damage)
             info: dict[str, TopicInfo] = {}
             for cid, channel in log.channels.items():
+                if is_service_event(channel.topic, normalize_type(channel.schema)):
+                    continue
                 old = info.get(channel.topic)
                 total = log.counts.get(cid, 0) + (old.count if old else 0)
                 info[channel.topic] = TopicInfo(
@@ -96,13 +101,7 @@ def read_mcap(
             def decode(cid: int, data: bytes) -> Any:
                 channel = log.channels[cid]
                 if cid not in decoders:
-                    decoders[cid] = _decoder(
-                        path,
-                        store,
-                        channel.encoding,
-                        normalize_type(channel.schema),
-                        channel.topic,
-                    )
+                    decoders[cid] = _decoder(path, defs, channel)
                 try:
                     return decoders[cid](data)
                 except Exception as err:  # the decoders raise several unrelated types

@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING, BinaryIO
 
 from formats.errors import LogFormatError
 from formats.limits import ChunkDamage, Damage, ReadLimits, inflate
+from formats.msgdefs import NO_DEFINITION, MessageDefinition
+from formats.topic_map import normalize_type
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -91,12 +93,26 @@ class Channel:
         topic: Topic name.
         encoding: Message encoding (``cdr``, ``json``).
         schema: Schema name (message type), or ``unknown``.
+        schema_encoding: Schema encoding (``ros2msg``, ``ros2idl``, ``jsonschema``, ...).
+        schema_text: Schema data as text (the message definition).
     """
 
     id: int
     topic: str
     encoding: str
     schema: str
+    schema_encoding: str = ""
+    schema_text: str = ""
+
+    @property
+    def definition(self) -> MessageDefinition:
+        """The schema's message definition (none unless ros2msg, ros2idl or ros1msg)."""
+        known = self.schema_encoding in {"ros1msg", "ros2msg", "ros2idl"} and self.schema_text
+        return MessageDefinition(
+            normalize_type(self.schema),
+            self.schema_encoding if known else NO_DEFINITION,
+            self.schema_text if known else "",
+        )
 
 
 @dataclass(frozen=True)
@@ -131,7 +147,7 @@ class McapFile:
         self.channels: dict[int, Channel] = {}
         self.counts: dict[int, int] = {}
         self.blocks: list[_Block] = []
-        self._schemas: dict[int, str] = {}
+        self._schemas: dict[int, tuple[str, str, str]] = {}
         self._pending: dict[int, tuple[str, str, int]] = {}
         if not self._from_summary():
             self._reset()
@@ -153,7 +169,8 @@ class McapFile:
         cur = _Cursor(content)
         if opcode == _SCHEMA:
             sid = cur.u16()
-            self._schemas[sid] = cur.text()
+            name, encoding = cur.text(), cur.text()
+            self._schemas[sid] = (name, encoding, cur.text())
             return
         cid, sid = cur.u16(), cur.u16()
         topic, encoding = cur.text(), cur.text()
@@ -162,7 +179,8 @@ class McapFile:
 
     def _finish_channels(self) -> None:
         for cid, (topic, encoding, sid) in self._pending.items():
-            self.channels[cid] = Channel(cid, topic, encoding, self._schemas.get(sid, "unknown"))
+            name, kind, text = self._schemas.get(sid, ("unknown", "", ""))
+            self.channels[cid] = Channel(cid, topic, encoding, name, kind, text)
 
     # -- summary -------------------------------------------------------------------------
 

@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING, BinaryIO
 
 from formats.errors import LogFormatError
 from formats.limits import ChunkDamage, Damage, ReadLimits, inflate
-from formats.ros_common import normalize_type
+from formats.msgdefs import MessageDefinition
+from formats.topic_map import normalize_type
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -91,12 +92,14 @@ class Connection:
         topic: Topic name.
         msgtype: Message type, ``pkg/msg/Type``.
         msgcount: Messages read (or indexed) on it.
+        definition: The connection header's ``message_definition`` and ``md5sum``.
     """
 
     id: int
     topic: str
     msgtype: str
     msgcount: int
+    definition: MessageDefinition
 
 
 @dataclass(frozen=True)
@@ -144,15 +147,15 @@ class Ros1Bag:
         if head.fields.get("encryptor"):
             raise LogFormatError(f"{path}: encrypted ROS 1 bags are not supported")
         self._start = head.end
-        self._conns: dict[int, tuple[str, str]] = {}
+        self._conns: dict[int, tuple[str, MessageDefinition]] = {}
         self._counts: dict[int, int] = {}
         self._blocks: list[tuple[int, frozenset[int]]] = []
         if not self._from_index(conns, chunks):
             self._conns, self._counts, self._blocks = {}, {}, []
             self._scan()
         self.connections = [
-            Connection(cid, topic, msgtype, self._counts.get(cid, 0))
-            for cid, (topic, msgtype) in sorted(self._conns.items())
+            Connection(cid, topic, d.msgtype, self._counts.get(cid, 0), d)
+            for cid, (topic, d) in sorted(self._conns.items())
         ]
 
     def _where(self, offset: int, what: str = "record") -> str:
@@ -197,10 +200,20 @@ class Ros1Bag:
         """Register a connection record (raises _Malformed)."""
         cid = _num(fields, "conn", _U32)
         topic = fields.get("topic", b"").decode("utf-8", errors="replace")
-        msgtype = _fields(data).get("type")
+        header = _fields(data)
+        msgtype = header.get("type")
         if not topic or msgtype is None:
             raise _Malformed("a connection without topic or type")
-        self._conns[cid] = (topic, normalize_type(msgtype.decode("utf-8", errors="replace")))
+        text = header.get("message_definition")
+        self._conns[cid] = (
+            topic,
+            MessageDefinition(
+                normalize_type(msgtype.decode("utf-8", errors="replace")),
+                "ros1msg" if text else "",
+                (text or b"").decode("utf-8", errors="replace"),
+                header.get("md5sum", b"").decode("ascii", errors="replace"),
+            ),
+        )
 
     def _data(self, record: _Record) -> bytes:
         self.stream.seek(record.data_at)

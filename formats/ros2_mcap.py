@@ -17,7 +17,7 @@ them for ``calib inspect``.
 from __future__ import annotations
 
 import heapq
-from collections.abc import Collection, Iterator
+from collections.abc import Callable, Collection, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -25,8 +25,9 @@ from typing import TYPE_CHECKING
 from formats.errors import LogFormatError
 from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
 from formats.mcap_scan import McapFile
+from formats.msgdefs import MessageDefinition
+from formats.ros2_compression import message_inflater
 from formats.ros2_storage import require_cdr
-from formats.ros_common import normalize_type
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -45,12 +46,14 @@ class McapConnection:
         msgtype: Message type, ``pkg/msg/Type``.
         msgcount: Messages on it over all files (from the summaries, or the intact prefix).
         serialization_format: Message encoding, ``cdr`` for ROS 2.
+        definition: The schema's definition, with ``metadata.yaml``'s type hash.
     """
 
     topic: str
     msgtype: str
     msgcount: int
     serialization_format: str
+    definition: MessageDefinition
 
 
 _Item = tuple[int, int, int, str, bytes]
@@ -60,17 +63,37 @@ _Item = tuple[int, int, int, str, bytes]
 class McapBag:
     """The topics and time-ordered messages of a ROS 2 mcap bag (one or more files)."""
 
-    def __init__(self, path: Path, files: list[tuple[McapFile, Damage]]) -> None:
-        """Merge the channels of the opened storage ``files`` of bag ``path``."""
-        self.path, self._files = path, files
+    def __init__(
+        self,
+        path: Path,
+        files: list[tuple[McapFile, Damage]],
+        hashes: dict[str, str] | None = None,
+        inflate: Callable[[bytes], bytes] | None = None,
+    ) -> None:
+        """Merge the channels of the opened storage ``files`` of bag ``path``.
+
+        ``hashes`` are the topics' type hashes (``metadata.yaml``); ``inflate`` decompresses
+        each message (``message`` compression mode).
+        """
+        self.path, self._files, self._inflate = path, files, inflate
         merged: dict[str, McapConnection] = {}
         for log, _ in files:
             for cid, channel in log.channels.items():
                 old = merged.get(channel.topic)
                 count = log.counts.get(cid, 0) + (old.msgcount if old else 0)
-                msgtype = old.msgtype if old else normalize_type(channel.schema)
-                encoding = old.serialization_format if old else channel.encoding
-                merged[channel.topic] = McapConnection(channel.topic, msgtype, count, encoding)
+                if old is None:
+                    d = channel.definition
+                    digest = (hashes or {}).get(channel.topic, "")
+                    old = McapConnection(
+                        channel.topic,
+                        d.msgtype,
+                        0,
+                        channel.encoding,
+                        MessageDefinition(d.msgtype, d.encoding, d.text, digest),
+                    )
+                merged[channel.topic] = McapConnection(
+                    channel.topic, old.msgtype, count, old.serialization_format, old.definition
+                )
         self.connections = list(merged.values())
 
     def unchecked(self) -> dict[Path, int]:
@@ -103,8 +126,9 @@ class McapBag:
         by_name = {c.topic: c for c in self.connections}
         names = {c.topic for c in chosen}
         streams = [self._stream(i, log, names) for i, (log, _) in enumerate(self._files)]
+        inflate = self._inflate
         for stamp, _, _, topic, data in heapq.merge(*streams):
-            yield by_name[topic], stamp, data
+            yield by_name[topic], stamp, data if inflate is None else inflate(data)
 
 
 @contextmanager
@@ -124,13 +148,19 @@ def open_mcap_bag(
         raise LogFormatError(f"{path}: ROS 2 bag has no mcap storage files")
     with ExitStack() as stack:
         files: list[tuple[McapFile, Damage]] = []
-        for file in storage.files:
+        for index, file in enumerate(storage.files):
+            shown = storage.shown[index] if storage.shown else file
             try:
                 stream = stack.enter_context(file.open("rb"))
             except OSError as err:
                 raise LogFormatError(
                     f"{file}: cannot open mcap storage file ({err.strerror or err})"
                 ) from err
-            damage = Damage(file, strict)
-            files.append((McapFile(file, stream, limits or DEFAULT_LIMITS, damage), damage))
-        yield McapBag(path, files)
+            damage = Damage(shown, strict)
+            files.append((McapFile(shown, stream, limits or DEFAULT_LIMITS, damage), damage))
+        yield McapBag(
+            path,
+            files,
+            dict(storage.type_hashes),
+            message_inflater(path, storage, limits),
+        )

@@ -21,21 +21,21 @@
 from __future__ import annotations
 
 import heapq
-import importlib
 import shutil
 import sqlite3
 import tempfile
 import warnings
-from collections.abc import Collection, Iterator
+from collections.abc import Callable, Collection, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 from urllib.parse import quote
 
 import numpy as np
 
 from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
+from formats.msgdefs import NO_DEFINITION, MessageDefinition
+from formats.ros2_compression import message_inflater
 from formats.ros2_storage import SQLITE_MAGIC, BagStorage, require_cdr
 from formats.sqlite_pages import LeafScan, read_rows, scan_message_leaves
 
@@ -113,6 +113,8 @@ class _Storage:
         self.index, self.db = index, db
         self.recovered: LeafScan | None = None
         self.topics: dict[int, tuple[str, str, str]] = {}
+        self.definitions: dict[str, MessageDefinition] = {}
+        self.hashes: dict[int, str] = {}
         self.counts: dict[int, int] = {}
         problem = _header_problem(db)
         source, query = db, "mode=ro&immutable=1"
@@ -144,6 +146,7 @@ class _Storage:
         if problem is not None:
             self.connection.execute("PRAGMA writable_schema=ON")  # trust the file's size
         self.topics = self._topics()
+        self._definitions()
         if problem is None:
             try:  # every table page (row counts) and, stepped in C, the time order read
                 self.counts = dict(
@@ -187,6 +190,47 @@ class _Storage:
                 f"({err})"
             ) from err
         return {int(i): (str(n), str(t), str(f)) for i, n, t, f in rows}
+
+    def _definitions(self) -> None:
+        """Message definitions and type hashes of newer bags (``message_definitions``)."""
+        try:
+            tables = {
+                str(name)
+                for (name,) in self.connection.execute(
+                    "SELECT name FROM sqlite_master WHERE type='table'"
+                )
+            }
+            columns = {str(row[1]) for row in self.connection.execute("PRAGMA table_info(topics)")}
+            if "type_description_hash" in columns:
+                self.hashes = {
+                    int(i): str(h or "")
+                    for i, h in self.connection.execute(
+                        "SELECT id, type_description_hash FROM topics"
+                    )
+                }
+            if "message_definitions" not in tables:
+                return
+            rows = self.connection.execute(
+                "SELECT topic_type, encoding, encoded_message_definition, "
+                "type_description_hash FROM message_definitions ORDER BY id"
+            ).fetchall()
+        except sqlite3.DatabaseError:
+            return  # damaged: the fixed store decodes (a missing definition is no error)
+        for msgtype, encoding, text, digest in rows:
+            known = str(encoding) in {"ros2msg", "ros2idl"} and text
+            self.definitions[str(msgtype)] = MessageDefinition(
+                str(msgtype),
+                str(encoding) if known else NO_DEFINITION,
+                str(text) if known else "",
+                str(digest or ""),
+            )
+
+    def definition(self, tid: int) -> MessageDefinition:
+        """The definition of topic ``tid``'s type (type only when the bag carries none)."""
+        msgtype = self.topics[tid][1]
+        found = self.definitions.get(msgtype, MessageDefinition(msgtype))
+        digest = found.digest or self.hashes.get(tid, "")
+        return MessageDefinition(found.msgtype, found.encoding, found.text, digest)
 
     def _recover(self, problem: str) -> None:
         """Read the rows of the table's leaf pages (:mod:`formats.sqlite_pages`)."""
@@ -282,26 +326,37 @@ class SqliteConnection:
         msgtype: Message type, ``pkg/msg/Type``.
         msgcount: Messages on it, over all files.
         serialization_format: ``cdr`` for ROS 2.
+        definition: Its type's definition in the bag (type only when the bag has none).
     """
 
     topic: str
     msgtype: str
     msgcount: int
     serialization_format: str
+    definition: MessageDefinition
 
 
 class SqliteBag:
     """The topics and time-ordered messages of a ROS 2 sqlite3 bag (one or more files)."""
 
-    def __init__(self, path: Path, storages: list[_Storage], *, compressed: bool) -> None:
-        """Merge the topics of the opened ``storages`` of bag ``path``."""
-        self.path, self._storages, self._compressed = path, storages, compressed
+    def __init__(
+        self,
+        path: Path,
+        storages: list[_Storage],
+        inflate: Callable[[bytes], bytes] | None = None,
+    ) -> None:
+        """Merge the topics of the opened ``storages`` of bag ``path``.
+
+        ``inflate`` decompresses each message (``message`` compression mode).
+        """
+        self.path, self._storages, self._inflate = path, storages, inflate
         merged: dict[str, SqliteConnection] = {}
         for storage in storages:
             for tid, (name, msgtype, fmt) in storage.topics.items():
                 old = merged.get(name)
                 count = storage.counts.get(tid, 0) + (old.msgcount if old else 0)
-                merged[name] = SqliteConnection(name, msgtype, count, fmt)
+                definition = old.definition if old else storage.definition(tid)
+                merged[name] = SqliteConnection(name, msgtype, count, fmt, definition)
         self.connections = list(merged.values())
 
     def messages(
@@ -318,20 +373,7 @@ class SqliteBag:
         names = {c.topic for c in chosen}
         streams = [storage.rows(names) for storage in self._storages]
         for stamp, _, _, topic, data in heapq.merge(*streams):
-            yield by_name[topic], stamp, self._decompress(data)
-
-    def _decompress(self, data: bytes) -> bytes:
-        if not self._compressed:
-            return data
-        zstd: Any
-        try:
-            zstd = importlib.import_module("compression.zstd")
-        except ImportError:  # Python < 3.14: rosbags depends on backports.zstd
-            zstd = importlib.import_module("backports.zstd")
-        try:
-            return bytes(zstd.decompress(data))
-        except zstd.ZstdError as err:
-            raise LogFormatError(f"{self.path}: cannot decompress a message ({err})") from err
+            yield by_name[topic], stamp, data if self._inflate is None else self._inflate(data)
 
 
 @contextmanager
@@ -370,4 +412,4 @@ def open_sqlite_bag(
                 DamagedLogWarning,
                 stacklevel=3,
             )
-        yield SqliteBag(path, storages, compressed=storage.compression == "message")
+        yield SqliteBag(path, storages, message_inflater(path, storage))

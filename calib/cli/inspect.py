@@ -46,6 +46,8 @@ def inspect(
         typer.echo("imported: " + ", ".join(f"{topic} {n}" for topic, n in report.messages))
     for remark in report.warnings:
         typer.echo(f"warning: {remark}")
+    for note in report.notes:  # "no wheel source: ..." (exit 0), ignored topics, no CRCs
+        typer.echo(note if note.startswith("no wheel source") else f"note: {note}")
     if report.error:
         typer.echo(f"calib: error: {report.error}", err=True)
         raise typer.Exit(3)

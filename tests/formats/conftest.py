@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
+from tests.realbags import realbag
+
 N = 120  # wheel samples, 10 ms apart
 T0 = 1_700_000_000_000_000_000  # a realistic epoch start (ns)
 RANGES_F = np.float32(1.2) + np.float32(0.001) * np.arange(N // 7, dtype=np.float32)
@@ -67,6 +69,12 @@ def messages(ts, stamped=True):
                     )
                 )
     return out
+
+
+@pytest.fixture
+def realbags() -> Path:
+    """``../shared/realbags``; the test fails (not skips) when it is missing."""
+    return realbag()
 
 
 @pytest.fixture

@@ -21,16 +21,20 @@ from formats.heading_topics import HeadingSeries
 from formats.registry import read_log
 from formats.robot import HeadingParams, Robot
 from formats.ros_common import ODOMETRY, _stamp
+from tests.realbags import REALBAGS, realbag
 
-REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
 HUSKY = REALBAGS / "robot_localization-husky-test1.bag"
 JACKAL = REALBAGS / "robot_localization-jackal-test2.bag"
 JACKAL_ODOM = "/jackal_velocity_controller/odom"
 
-pytestmark = pytest.mark.skipif(
-    not (HUSKY.exists() and JACKAL.exists()),
-    reason="the real bags of ../shared/realbags are not beside this checkout",
-)
+
+@pytest.fixture(autouse=True)
+def _present():
+    """The Husky and Jackal bags must be there: the tests fail, not skip, without them."""
+    realbag(HUSKY.name)
+    realbag(JACKAL.name)
+
+
 # Message counts from the realbags README.
 COUNTS = {
     (HUSKY, "/imu/data"): 11865,

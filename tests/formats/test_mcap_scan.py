@@ -5,7 +5,6 @@ from __future__ import annotations
 import re
 import struct
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +15,7 @@ from formats.limits import DEFAULT_LIMITS, Damage
 from formats.mcap_log import read_mcap
 from formats.mcap_scan import McapFile
 from tests.formats.hostile import mcap_chunks, write_chunked_mcap
+from tests.realbags import realbag
 
 FOOTER = 9 + 20 + 8  # footer record and trailing magic
 
@@ -98,8 +98,16 @@ def test_chunks_without_crc_are_read_with_one_note_and_inspect_reports_them(tmp_
             run = read_mcap(path, strict=strict)
         assert [str(w.message) for w in caught] == [f"{note} for damage"]
         np.testing.assert_array_equal(run.ticks, checked.ticks)
-    assert inspect_log(path).warnings == (f"{note} for damage",)
+    # inspect: an informational note (the writer stored no CRC), not a warning
+    inspection = inspect_log(path)
+    assert inspection.warnings == ()
+    note = (
+        f"{path}: {count} MCAP chunks have no stored CRC (optional in MCAP; rosbag2's writer "
+        "never stores one), so their data was read unchecked"
+    )
+    assert inspection.notes == (note,)
     assert inspect_log(tmp_path / "crc.mcap").warnings == ()
+    assert not any("CRC" in n for n in inspect_log(tmp_path / "crc.mcap").notes)
 
 
 def test_damaged_summary_is_replaced_by_a_scan_of_the_records(tmp_path, ros2_store):
@@ -161,9 +169,6 @@ class _Prefix:
         return out
 
 
-REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
-
-
 @pytest.mark.parametrize(
     "name",
     [
@@ -175,9 +180,8 @@ REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
 def test_rosbag2_written_mcap_files_read_like_the_mcap_library(name):
     from mcap.reader import make_reader
 
-    files = sorted((REALBAGS / name).glob("*.mcap"))
-    if not files:
-        pytest.skip(f"{REALBAGS / name} not present")
+    files = sorted(realbag(name).glob("*.mcap"))
+    assert files
     for path in files:
         with path.open("rb") as stream:
             expected = Counter(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections import Counter
-from pathlib import Path
 
 import pytest
 
@@ -11,8 +10,8 @@ from formats.errors import DamagedLogWarning
 from formats.limits import DEFAULT_LIMITS, Damage
 from formats.ros1_scan import Ros1Bag
 from tests.formats.hostile import cut, ros1_chunks, write_chunked_ros1
+from tests.realbags import realbag
 
-REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
 REAL = ["robot_localization-husky-test1.bag", "robot_localization-jackal-test2.bag"]
 
 
@@ -33,10 +32,7 @@ def _scanned(path, stream):
 
 
 def _real(name):
-    path = REALBAGS / name
-    if not path.is_file():
-        pytest.skip(f"{path} not present")
-    return path
+    return realbag(name)
 
 
 @pytest.mark.parametrize("name", REAL)

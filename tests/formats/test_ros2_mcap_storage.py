@@ -35,12 +35,16 @@ from tests.formats.hostile import (
     mcap_chunks,
     write_chunked_mcap,
 )
+from tests.realbags import REALBAGS
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_logs"
-REALBAGS = ROOT.parent / "shared" / "realbags"
-needs_realbags = pytest.mark.skipif(not REALBAGS.is_dir(), reason="../shared/realbags absent")
+needs_realbags = pytest.mark.usefixtures("realbags")  # fails, not skips, without them
 NO_CRC = "MCAP chunks have no stored CRC; their data could not be checked for damage"
+CRC_NOTE = (
+    "MCAP chunks have no stored CRC (optional in MCAP; rosbag2's writer never stores one), so "
+    "their data was read unchecked"
+)
 
 REAL_COUNTS = {  # ../shared/realbags/README.md
     "rosbag2-mcap-talker": {"/topic": 10, "/rosout": 10, "/parameter_events": 0},
@@ -182,8 +186,10 @@ def test_real_split_bag_with_a_flipped_bit_drops_that_chunk_naming_file_and_offs
 def test_zero_crc_chunks_of_a_real_bag_are_read_silently_and_inspect_notes_them():
     bag = REALBAGS / "rosbag2-mcap-bag_with_topics_and_service_events"
     storage = bag / "bag_with_topics_and_service_events.mcap"
-    assert f"{storage}: 1 {NO_CRC}" in inspect_log(bag).warnings
-    assert not any(NO_CRC in w for w in inspect_log(REALBAGS / "rosbag2-mcap-talker").warnings)
+    inspection = inspect_log(bag)
+    assert f"{storage}: 1 {CRC_NOTE}" in inspection.notes
+    assert not any("CRC" in w for w in inspection.warnings)
+    assert not any("CRC" in n for n in inspect_log(REALBAGS / "rosbag2-mcap-talker").notes)
 
 
 # -- the sample run as mcap storage ---------------------------------------------------------
@@ -214,7 +220,8 @@ def test_sample_bag_with_mcap_storage_reads_like_the_csv(sample):
     assert inspection.error == ""
     assert inspection.messages == run.metadata.messages
     assert {t.name: t.count for t in inspection.topics} == library
-    assert f"{storage}: 1 {NO_CRC}" in inspection.warnings
+    assert f"{storage}: 1 {CRC_NOTE}" in inspection.notes
+    assert inspection.warnings == ()
 
 
 def test_sample_bag_cut_at_999_permille_recovers_every_message(sample, tmp_path):

@@ -29,9 +29,9 @@ from tests.formats.conftest import (
     set_storage_files,
     write_ros2,
 )
+from tests.realbags import REALBAGS
 
-REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
-needs_realbags = pytest.mark.skipif(not REALBAGS.is_dir(), reason="../shared/realbags absent")
+needs_realbags = pytest.mark.usefixtures("realbags")  # fails, not skips, without them
 
 
 def _digest(path: Path) -> dict[str, str]:
