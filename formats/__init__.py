@@ -171,3 +171,22 @@ __all__ = [
     "write_ros1",
     "write_ros2",
 ]
+
+# Readers that follow the bag (issue 10): message definitions, opening any ROS 2 bag.
+from formats.inspect import MIN_RATE_SPAN_NS
+from formats.msgdefs import (
+    Decoders,
+    MessageDefinition,
+    is_service_event,
+    standard_decoder,
+)
+from formats.ros2_bag import open_ros2_bag
+
+__all__ += [
+    "MIN_RATE_SPAN_NS",
+    "Decoders",
+    "MessageDefinition",
+    "is_service_event",
+    "open_ros2_bag",
+    "standard_decoder",
+]

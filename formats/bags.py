@@ -242,14 +242,17 @@ def read_ros2(
     (one file or a split bag, with or without ``metadata.yaml``) is read by
     :mod:`formats.ros2_mcap` like a bare MCAP file: bounded memory under ``limits``, chunks
     checked against their stored CRC (a damaged chunk is dropped with a warning naming its
-    file and offset), and the intact prefix of a truncated file with a warning.
+    file and offset), and the intact prefix of a truncated file with a warning. Any
+    ``metadata.yaml`` version (1 to 9) and zstd ``file`` or ``message`` compression are
+    read (:func:`formats.ros2_bag.open_ros2_bag`); messages are decoded with the bag's
+    definitions (:mod:`formats.msgdefs`).
 
     Args:
         path: The bag folder or storage file.
         robot: Robot description (topic mapping, wheel geometry); defaults when None.
         progress: Called with (messages read, messages in total).
         strict: Refuse a truncated or damaged bag instead of warning.
-        limits: Resource limits for mcap storage (default
+        limits: Resource limits for mcap storage and decompression (default
             :data:`formats.limits.DEFAULT_LIMITS`).
 
     Raises:

@@ -36,12 +36,16 @@ import numpy as np
 from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
 from formats.msgdefs import NO_DEFINITION, MessageDefinition
 from formats.ros2_compression import message_inflater
-from formats.ros2_storage import SQLITE_MAGIC, BagStorage, require_cdr
-from formats.sqlite_pages import LeafScan, read_rows, scan_message_leaves
+from formats.ros2_storage import BagStorage, require_cdr
+from formats.sqlite_pages import (
+    LeafScan,
+    header_problem,
+    read_rows,
+    scan_message_leaves,
+    whole_pages,
+)
 
 __all__ = ["SqliteBag", "SqliteConnection", "open_sqlite_bag", "ros2_wal_files"]
-
-_HEADER = 100  # bytes of the sqlite database header
 
 
 def ros2_wal_files(path: Path) -> list[Path]:
@@ -70,38 +74,6 @@ def _connect(db: Path, query: str) -> sqlite3.Connection:
     return sqlite3.connect(f"file:{quote(str(db.absolute()))}?{query}", uri=True)
 
 
-def _page_size(head: bytes) -> int:
-    size = int.from_bytes(head[16:18], "big")
-    return 65536 if size == 1 else size
-
-
-def _header_problem(db: Path) -> str | None:
-    """Why ``db`` is truncated according to its own header, or None.
-
-    Raises:
-        LogFormatError: Not a sqlite database, or shorter than its header.
-    """
-    try:
-        with db.open("rb") as stream:
-            head = stream.read(_HEADER)
-        size = db.stat().st_size
-    except OSError as err:
-        raise LogFormatError(f"{db}: cannot open sqlite database ({err.strerror or err})") from err
-    if not head.startswith(SQLITE_MAGIC):
-        raise LogFormatError(f"{db}: not a sqlite database (a ROS 2 sqlite3 storage file)")
-    if len(head) < _HEADER:
-        raise LogFormatError(f"{db}: truncated sqlite database ({size} bytes, no full header)")
-    page = _page_size(head)
-    if page < 512 or page & (page - 1):
-        raise LogFormatError(f"{db}: damaged sqlite database (page size {page})")
-    if size % page:
-        return f"{size} bytes, not a whole number of {page}-byte pages"
-    declared = int.from_bytes(head[28:32], "big")
-    if declared and head[24:28] == head[92:96] and size < declared * page:
-        return f"{size} bytes of the {declared * page} its header declares"
-    return None
-
-
 _Row = tuple[int, int, int, str, bytes]
 """(timestamp ns, file index, row id, topic, data): ordered by time, then file and row."""
 
@@ -116,7 +88,7 @@ class _Storage:
         self.definitions: dict[str, MessageDefinition] = {}
         self.hashes: dict[int, str] = {}
         self.counts: dict[int, int] = {}
-        problem = _header_problem(db)
+        problem = header_problem(db)
         source, query = db, "mode=ro&immutable=1"
         self.side = _side_files(db)
         if strict and any(side.name.endswith("-journal") for side in self.side):
@@ -134,7 +106,7 @@ class _Storage:
         elif problem is not None:
             source = scratch / f"{index}" / db.name
             source.parent.mkdir()
-            _whole_pages(db, source)
+            whole_pages(db, source)
         self.connection = _connect(source, query)
         try:
             self._load(problem, strict=strict)
@@ -300,21 +272,6 @@ class _Storage:
                 f"{self.db}: damaged sqlite database, a recovered row cannot be read again "
                 f"(the file changed while it was read?): {err}"
             ) from err
-
-
-def _whole_pages(db: Path, target: Path) -> None:
-    """Copy the whole pages of ``db`` to ``target`` (a cut last page is left out)."""
-    with db.open("rb") as source, target.open("wb") as out:
-        head = source.read(_HEADER)
-        page = _page_size(head)
-        source.seek(0)
-        left = db.stat().st_size // page * page
-        while left > 0:
-            block = source.read(min(left, 1 << 20))
-            if not block:
-                break
-            out.write(block)
-            left -= len(block)
 
 
 @dataclass(frozen=True)

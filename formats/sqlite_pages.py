@@ -10,6 +10,9 @@ read; pages of the other tables (known from their root pages in ``sqlite_master`
 skipped. A row whose payload spills to overflow pages is kept when its overflow chain is in
 the file, else dropped; a cell that cannot be decoded is dropped. Rows are deduplicated by
 row id (a stale copy on a free page loses to the first one read).
+
+:func:`header_problem` tells from the file's 100-byte header whether it is cut short, and
+:func:`whole_pages` copies its whole pages (what sqlite can still open).
 """
 
 from __future__ import annotations
@@ -17,12 +20,16 @@ from __future__ import annotations
 from array import array
 from collections.abc import Collection, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["LeafScan", "read_rows", "scan_message_leaves"]
+from formats.errors import LogFormatError
+from formats.ros2_storage import SQLITE_MAGIC
+
+__all__ = ["LeafScan", "header_problem", "read_rows", "scan_message_leaves", "whole_pages"]
 
 _HEADER = 100
 _TABLE_LEAF = 0x0D
@@ -274,3 +281,50 @@ def read_rows(
             cached, page = number, pages.page(number)
         rowid, topic, stamp, data = pages.message(number, page, int(scan.cells[i]))
         yield stamp, rowid, topic, data
+
+
+def _page_size(head: bytes) -> int:
+    size = int.from_bytes(head[16:18], "big")
+    return 65536 if size == 1 else size
+
+
+def header_problem(db: Path) -> str | None:
+    """Why ``db`` is truncated according to its own header, or None.
+
+    Raises:
+        LogFormatError: Not a sqlite database, or shorter than its header.
+    """
+    try:
+        with db.open("rb") as stream:
+            head = stream.read(_HEADER)
+        size = db.stat().st_size
+    except OSError as err:
+        raise LogFormatError(f"{db}: cannot open sqlite database ({err.strerror or err})") from err
+    if not head.startswith(SQLITE_MAGIC):
+        raise LogFormatError(f"{db}: not a sqlite database (a ROS 2 sqlite3 storage file)")
+    if len(head) < _HEADER:
+        raise LogFormatError(f"{db}: truncated sqlite database ({size} bytes, no full header)")
+    page = _page_size(head)
+    if page < 512 or page & (page - 1):
+        raise LogFormatError(f"{db}: damaged sqlite database (page size {page})")
+    if size % page:
+        return f"{size} bytes, not a whole number of {page}-byte pages"
+    declared = int.from_bytes(head[28:32], "big")
+    if declared and head[24:28] == head[92:96] and size < declared * page:
+        return f"{size} bytes of the {declared * page} its header declares"
+    return None
+
+
+def whole_pages(db: Path, target: Path) -> None:
+    """Copy the whole pages of ``db`` to ``target`` (a cut last page is left out)."""
+    with db.open("rb") as source, target.open("wb") as out:
+        head = source.read(_HEADER)
+        page = _page_size(head)
+        source.seek(0)
+        left = db.stat().st_size // page * page
+        while left > 0:
+            block = source.read(min(left, 1 << 20))
+            if not block:
+                break
+            out.write(block)
+            left -= len(block)
