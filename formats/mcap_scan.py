@@ -22,8 +22,7 @@ from typing import TYPE_CHECKING, BinaryIO
 
 from formats.errors import LogFormatError
 from formats.limits import ChunkDamage, Damage, ReadLimits, inflate
-from formats.msgdefs import NO_DEFINITION, MessageDefinition
-from formats.topic_map import normalize_type
+from formats.msgdefs import MessageDefinition, from_schema
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -106,13 +105,8 @@ class Channel:
 
     @property
     def definition(self) -> MessageDefinition:
-        """The schema's message definition (none unless ros2msg, ros2idl or ros1msg)."""
-        known = self.schema_encoding in {"ros1msg", "ros2msg", "ros2idl"} and self.schema_text
-        return MessageDefinition(
-            normalize_type(self.schema),
-            self.schema_encoding if known else NO_DEFINITION,
-            self.schema_text if known else "",
-        )
+        """The schema's message definition (see :func:`formats.msgdefs.from_schema`)."""
+        return from_schema(self.schema, self.schema_encoding, self.schema_text)
 
 
 @dataclass(frozen=True)

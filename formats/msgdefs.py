@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from formats.errors import LogFormatError, UnknownColumnWarning
+from formats.topic_map import normalize_type
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -44,6 +45,7 @@ __all__ = [
     "Decoders",
     "MessageDefinition",
     "definition_types",
+    "from_schema",
     "is_service_event",
     "standard_decoder",
     "typestore",
@@ -74,6 +76,14 @@ class MessageDefinition:
     encoding: str = NO_DEFINITION
     text: str = ""
     digest: str = ""
+
+
+def from_schema(name: str, encoding: str, text: str) -> MessageDefinition:
+    """The definition an MCAP schema carries (none unless ros2msg, ros2idl or ros1msg)."""
+    known = encoding in {"ros1msg", "ros2msg", "ros2idl"} and bool(text)
+    return MessageDefinition(
+        normalize_type(name), encoding if known else NO_DEFINITION, text if known else ""
+    )
 
 
 def is_service_event(topic: str, msgtype: str) -> bool:
