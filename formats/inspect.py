@@ -72,8 +72,9 @@ class LogInspection:
         error: Why the log cannot be imported (empty when it can).
         warnings: Gaps, WAL rows, non-monotonic stamps and other remarks.
         messages: ``(topic, count)`` the import used from each mapped topic.
-        wheel_source: The topic the wheel travel comes from; None when the log has none
-            (then ``error`` is empty and a note says so).
+        wheel_source: The topic the wheel travel comes from (a CSV log's tick columns);
+            None when the log has none (then ``error`` is empty and a note says so) or
+            cannot be imported (``error`` says why).
         notes: Informational remarks (no wheel source, ignored topics, chunks stored
             without a CRC).
     """
