@@ -150,3 +150,13 @@ def test_every_real_bag_inspects_without_error_and_says_no_wheel_source(name):
 def test_every_bag_in_the_folder_is_covered():
     listed = sorted(p.name for p in realbag().iterdir() if p.is_dir() or p.suffix == ".bag")
     assert listed == sorted(ALL)
+
+
+def test_a_missing_realbags_folder_fails_the_test_rather_than_skipping(monkeypatch, tmp_path):
+    import tests.realbags as where
+
+    monkeypatch.setattr(where, "REALBAGS", tmp_path / "absent")
+    with pytest.raises(
+        pytest.fail.Exception, match=r"absent/x\.bag is missing: .*rather than skip"
+    ):
+        where.realbag("x.bag")
