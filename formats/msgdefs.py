@@ -175,23 +175,27 @@ class _OwnDecoder:
 
     A stub definition (rosbag2's test bags carry ``uint8 level`` for ``rcl_interfaces/Log``)
     does not fit the bytes; when the standard definition does, it decodes that type from
-    then on, with one warning.
+    then on, with one warning. Only the first message can make that switch: once the bag's
+    definition has decoded one, a message it cannot decode is damaged, not a reason to
+    read the rest with another definition.
     """
 
     def __init__(self, where: str, store: Any, msgtype: str, ros: int, standard: str) -> None:
         self.where, self.store, self.msgtype, self.ros = where, store, msgtype, ros
         self.standard = standard
         self.fallback: Decoder | None = None
+        self.proven = False  # the bag's definition decoded a message
 
     def __call__(self, raw: bytes) -> Any:
         if self.fallback is not None:
             return self.fallback(raw)
         try:
             if self.ros == 1:
-                return self.store.deserialize_ros1(raw, self.msgtype)
-            return self.store.deserialize_cdr(raw, self.msgtype)
+                message = self.store.deserialize_ros1(raw, self.msgtype)
+            else:
+                message = self.store.deserialize_cdr(raw, self.msgtype)
         except Exception as err:
-            if not self.standard:
+            if self.proven or not self.standard:
                 raise
             fallback = standard_decoder(self.msgtype, self.ros)
             try:
@@ -206,6 +210,8 @@ class _OwnDecoder:
                 stacklevel=2,
             )
             return message
+        self.proven = True
+        return message
 
 
 class Decoders:

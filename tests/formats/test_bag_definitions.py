@@ -302,3 +302,47 @@ def test_service_event_topics_are_never_decoded(tmp_path):
     run = read_log(path)  # warnings are errors in this suite
     np.testing.assert_array_equal(run.ticks, expected_ticks())
     assert "/do/_service_event" not in dict(run.metadata.messages)
+
+
+def _custom_message(store, seq_no: int):
+    time = store.types["builtin_interfaces/msg/Time"](sec=1, nanosec=2)
+    return store.types[JOINT_STATE](
+        header=store.types["std_msgs/msg/Header"](stamp=time, frame_id="f"),
+        position=np.array([1.5, 2.5]),
+        name=["l", "r"],
+        seq_no=seq_no,
+        velocity=np.zeros(0),
+        effort=np.zeros(0),
+    )
+
+
+def test_a_stub_definition_gives_way_to_the_standard_one_with_one_warning(tmp_path):
+    std = get_typestore(Stores.ROS2_HUMBLE)
+    raw = std.serialize_cdr(
+        next(m for _, t, _, m in messages(std) if t == JOINT_STATE), JOINT_STATE
+    )
+    decoder = Decoders(tmp_path, 2).decoder(
+        "/w", MessageDefinition(JOINT_STATE, "ros2msg", "uint8 level")
+    )
+    with pytest.warns(
+        UnknownColumnWarning, match=r"topic /w: the bag's definition of .* does not fit"
+    ):
+        first = decoder(raw)
+    assert list(first.name) == ["base_left_wheel", "base_right_wheel"]
+    assert list(decoder(raw).name) == ["base_left_wheel", "base_right_wheel"]  # no second warning
+
+
+def test_a_damaged_message_after_good_ones_does_not_switch_definitions(tmp_path):
+    """Bytes the standard definition happens to read, once the bag's has decoded one."""
+    store, text, digest = _custom(2)
+    definition = MessageDefinition(JOINT_STATE, "ros2msg", text, digest)
+    decoder = Decoders(tmp_path, 2).decoder("/w", definition)
+    assert decoder(bytes(store.serialize_cdr(_custom_message(store, 5), JOINT_STATE))).seq_no == 5
+    std = get_typestore(Stores.ROS2_HUMBLE)
+    odd = std.serialize_cdr(
+        next(m for _, t, _, m in messages(std) if t == JOINT_STATE), JOINT_STATE
+    )
+    std.deserialize_cdr(odd, JOINT_STATE)  # the standard definition reads these bytes
+    with pytest.raises(Exception):  # noqa: B017, PT011 - rosbags' own error types
+        decoder(odd)
+    assert decoder(bytes(store.serialize_cdr(_custom_message(store, 6), JOINT_STATE))).seq_no == 6
