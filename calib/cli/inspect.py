@@ -67,6 +67,9 @@ def _print_json(report: LogInspection, resolved: ResolvedRobot) -> None:
             "mapping": [{"role": r, "topic": t, "why": w} for r, t, w in report.mapping],
             "messages": dict(report.messages),
             "warnings": list(report.warnings),
+            "notes": list(report.notes),
+            "wheel_source": report.wheel_source,
+            "ignored": [t.name for t in report.topics if t.ignored],
             "error": report.error or None,
         },
         kind="summary",
@@ -91,3 +94,5 @@ def _print_text(report: LogInspection, resolved: ResolvedRobot, quiet: bool) -> 
         typer.echo("imported: " + ", ".join(f"{topic} {n}" for topic, n in report.messages))
     for remark in report.warnings:
         typer.echo(f"warning: {remark}")
+    for note in report.notes:  # "no wheel source: ..." (exit 0), ignored topics, no CRCs
+        typer.echo(note if note.startswith("no wheel source") else f"note: {note}")
