@@ -18,7 +18,10 @@ Per variant (all from the replay of controller-notes §5):
   ``sin(theta)`` over the centre travel (trapezoid between orientations);
 - ``jitter``: RMS deviation of the replayed gain from the converged gain ``c_right`` after
   settling (from the settle step to the end; the noise-driven wander of the gain, which
-  grows with gamma), defined whenever the variant settled.
+  grows with gamma), defined whenever the variant settled;
+- ``final_share``: the share of an initial gain error the law still carries at the end of
+  the run (:func:`carried_share`; 1 for ``adapt=off``), which orders the variants that did
+  not settle: the smaller, the nearer the law came to forgetting its start.
 """
 
 from __future__ import annotations
@@ -69,6 +72,7 @@ class VariantMetrics:
     rms_orientation_rad: float
     final_contour_m: float
     jitter: float
+    final_share: float = math.nan
 
     def as_dict(self) -> dict[str, object]:
         """JSON/CSV-ready row (NaN becomes None)."""
@@ -170,6 +174,7 @@ def metrics(r: VariantReplay, carried: FloatArray | None = None) -> VariantMetri
         rms_orientation_rad=float(np.sqrt(np.mean(th**2))) if th.size else math.nan,
         final_contour_m=contour,
         jitter=jitter,
+        final_share=float(carried[-1]) if carried is not None and carried.size else math.nan,
     )
 
 

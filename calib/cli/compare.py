@@ -111,6 +111,11 @@ def compare(
                 typer.echo(f"note: {note}")
 
 
+def _not_settled(share: float) -> str:
+    """``not settled``, with the share of an initial error still carried at the end."""
+    return f"not settled ({share * 100:.0f} % left)" if math.isfinite(share) else "not settled"
+
+
 def _print_table(rows: list) -> None:  # type: ignore[type-arg]
     from rich.console import Console  # noqa: PLC0415
     from rich.table import Table  # noqa: PLC0415
@@ -130,7 +135,7 @@ def _print_table(rows: list) -> None:  # type: ignore[type-arg]
             f"{r.name} ({'off' if r.adapt == 'off' else r.law})",
             f"{r.c_right:.6f} [{r.ci95_low:.6f}, {r.ci95_high:.6f}]",
             (
-                "not settled"
+                _not_settled(r.final_share)
                 if math.isnan(r.settle_distance_m)
                 else f"{r.settle_distance_m:.2f} / {r.settle_time_s:.1f}"
             ),

@@ -93,6 +93,12 @@ def test_a_higher_integral_gamma_settles_sooner_on_a_long_noisy_run(seed):
     assert all(b < a for a, b in itertools.pairwise(settled))
     assert ranks == sorted(ranks, reverse=True)
     assert math.isinf(ranks[0])  # gamma 0.005 has not forgotten its start after 60 m
+    # Those that did not settle are ordered by what they still carry at the end: every
+    # higher gamma carries strictly less of an initial error, settled or not.
+    shares = [r.final_share for r in rows]
+    assert all(b < a for a, b in itertools.pairwise(shares)), shares
+    for r in rows:
+        assert (r.final_share <= SETTLE_SHARE) == math.isfinite(r.settle_distance_m)
     for r in rows:
         assert math.isnan(r.jitter) == math.isnan(r.settle_distance_m)
         if not math.isnan(r.settle_distance_m):
