@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from calib.job import EstimateJob, run_estimate
+from calib.robot_config import RobotOptions
 
 REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
 
@@ -36,7 +37,7 @@ def _job(tmp_path: Path, bag: str, robot: str) -> EstimateJob:
         pytest.fail(f"{log} is missing: the real-bag tests need ../shared/realbags")
     robot_file = tmp_path / "robot.yaml"
     robot_file.write_text(robot)
-    return EstimateJob(log=log, robot_file=robot_file)
+    return EstimateJob(log=log, robot=RobotOptions(robot_file=robot_file))
 
 
 def test_husky_estimate_is_a_correction_of_the_controller_multipliers(tmp_path):

@@ -133,18 +133,31 @@ def test_ros1_bags_hold_their_readme_counts(name, counts):
     assert {t.name: t.count for t in inspection.topics} == counts
 
 
+WHEEL_ODOMETRY = {
+    "robot_localization-husky-test1.bag": "/husky_velocity_controller/odom",
+    "robot_localization-jackal-test2.bag": "/jackal_velocity_controller/odom",
+}
+"""The bags whose wheels are rebuilt from their diff_drive_controller's odometry."""
+
+
 @pytest.mark.parametrize("name", ALL)
-def test_every_real_bag_inspects_without_error_and_says_no_wheel_source(name):
+def test_every_real_bag_inspects_without_error_and_names_its_wheel_source(name):
     bag = realbag(name)
     inspection = inspect_log(bag)
     assert inspection.error == ""
-    assert inspection.wheel_source is None
-    assert any(n.startswith("no wheel source: ") for n in inspection.notes)
     assert not any("CRC" in w for w in inspection.warnings)
     result = CliRunner().invoke(app, ["inspect", str(bag)])
     assert result.exit_code == 0, result.output
-    assert "no wheel source: " in result.stdout
     assert "4e+08" not in result.stdout
+    if name in WHEEL_ODOMETRY:
+        # No JointState, but the controller's odometry: the wheels are rebuilt from it.
+        assert inspection.wheel_source == WHEEL_ODOMETRY[name]
+        assert not any(n.startswith("no wheel source") for n in inspection.notes)
+        assert f"wheels: {WHEEL_ODOMETRY[name]}" in result.stdout
+        return
+    assert inspection.wheel_source is None
+    assert any(n.startswith("no wheel source: ") for n in inspection.notes)
+    assert "no wheel source: " in result.stdout
 
 
 def test_every_bag_in_the_folder_is_covered():
