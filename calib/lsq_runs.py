@@ -19,8 +19,12 @@ Model: :mod:`calib.lsq_model`; pooling of runs: :mod:`calib.pooling`. Procedure:
    final noise; ``delta +- t_{0.975, n - p} sqrt(C_00)`` mapped through
    ``q = (1 + delta) / (1 - delta)``; ``sigma = 2 sqrt(C_00) / (1 - delta)^2``. The wheelbase
    ``b_nom mu / g`` gets ``+- t sd`` with ``sd`` by the delta method from ``C``.
+   Serially correlated residuals (a reference drifting against the encoders) replace ``C``
+   by a sandwich covariance that never narrows it (:mod:`calib.lsq_hac`;
+   ``interval_inflation`` the factor on the ratio's sd).
 5. Bound: the same information over all measurements (outliers included) with the final
-   noise; ``sigma_over_crlb = sigma / crlb``.
+   noise, independent errors; ``sigma_over_crlb = sigma / crlb`` (so about the inflation
+   when the residuals are correlated).
 
 Conditioning (checked with the information at the solution; a refused parameter is fixed
 and the fit repeated; at the start point, whose noise the start's misfit inflates, only
@@ -50,6 +54,7 @@ import numpy as np
 from scipy import optimize, stats
 
 from calib.crlb import ratio_from_delta
+from calib.lsq_hac import BlockCorrelation, serial_correction
 from calib.lsq_model import RunData, RunDataError
 from calib.pooling import (
     Layout,
@@ -114,7 +119,13 @@ class LsqResult:
         sensors: Sensors of the runs, in order.
         nuisance: Per run, the estimated nuisance terms (rad, m, rad/s).
         params: Names of the estimated parameters, in the covariance's order.
-        covariance: Their covariance (units of the parameters).
+        covariance: Their covariance (units of the parameters), widened for serially
+            correlated residuals (:mod:`calib.lsq_hac`).
+        interval_inflation: Factor on the ratio's standard deviation and interval from the
+            serial correlation of the residuals (1: none taken).
+        residual_correlation: Per run and noise group, the residuals' measured correlation.
+        ci95_independent: The ratio's 95 % interval with independent residuals (before the
+            widening; for comparison).
     """
 
     ratio: float
@@ -137,6 +148,9 @@ class LsqResult:
     nuisance: tuple[dict[str, float], ...] = ()
     params: tuple[str, ...] = ()
     covariance: FloatArray | None = None
+    interval_inflation: float = 1.0
+    residual_correlation: tuple[BlockCorrelation, ...] = ()
+    ci95_independent: tuple[float, float] = (math.nan, math.nan)
 
 
 @dataclass(frozen=True)
@@ -309,16 +323,19 @@ def estimate_lsq_runs(
 def _result(
     runs: Sequence[RunData], lay: Layout, fit: _Fit, refused: list[str], determined: bool
 ) -> LsqResult:
-    x, cov = fit.x, fit.cov
+    serial = serial_correction(runs, fit.st, fit.sig, fit.inlier, fit.cov)
+    x, cov = fit.x, serial.covariance
     t95 = float(stats.t.ppf(0.975, fit.dof))
     delta = float(x[0])
     nan2 = (math.nan, math.nan)
-    ratio, ci, sigma, crlb = math.nan, nan2, math.nan, math.nan
+    ratio, ci, ci_ind, sigma, crlb = math.nan, nan2, nan2, math.nan, math.nan
     sd = math.sqrt(cov[0, 0]) if np.isfinite(cov[0, 0]) else math.inf
     if determined and math.isfinite(sd):
         slope = 2.0 / (1.0 - delta) ** 2
         ratio = ratio_from_delta(delta)
         ci = (ratio_from_delta(delta - t95 * sd), ratio_from_delta(delta + t95 * sd))
+        sd_ind = sd / serial.inflation
+        ci_ind = (ratio_from_delta(delta - t95 * sd_ind), ratio_from_delta(delta + t95 * sd_ind))
         sigma = slope * sd
         crlb = slope * math.sqrt(information_inverse(weighted_jacobian(fit.st, fit.sig))[0, 0])
     else:
@@ -368,4 +385,7 @@ def _result(
         nuisance=tuple(nuisance),
         params=lay.names,
         covariance=cov,
+        interval_inflation=serial.inflation,
+        residual_correlation=serial.blocks,
+        ci95_independent=ci_ind,
     )
