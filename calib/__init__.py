@@ -38,6 +38,7 @@ from calib.identify import (
 )
 from calib.job import EstimateJob, EstimateOutcome, run_estimate
 from calib.lsq import LsqEstimate, estimate_lsq, wall_run_data
+from calib.lsq_hac import BlockCorrelation
 from calib.lsq_model import RunData, RunDataError, run_data
 from calib.lsq_runs import (
     BIAS_REFUSED,
@@ -97,6 +98,7 @@ __all__ = [
     "SCALE_REFUSED",
     "WHEELBASE_REFUSED",
     "ApiUsageError",
+    "BlockCorrelation",
     "Bounds",
     "CalibError",
     "CompareResult",

@@ -13,6 +13,7 @@ from calib.documents import JSON_SCHEMA_VERSION
 from calib.errors import CalibError
 from calib.estimate import Estimate
 from calib.loading import load_run
+from calib.lsq_hac import correlation_records
 from calib.methods import (
     METHODS,
     MethodResult,
@@ -142,6 +143,10 @@ class EstimateOutcome:
             "sigma": _num(r.sigma),
             "crlb": _num(r.crlb),
             "sigma_over_crlb": _num(r.sigma_over_crlb),
+            "interval_inflation": r.interval_inflation,
+            "residual_correlation": (
+                correlation_records(r.residual_correlation) if r.method == "lsq" else None
+            ),
             "wheelbase": r.wheelbase,
             "wheelbase_ci95": list(r.wheelbase_ci95) if r.wheelbase_ci95 else None,
             "scale": r.scale,

@@ -49,6 +49,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import optimize
@@ -62,6 +63,8 @@ __all__ = [
     "MIN_SHARE",
     "BlockCorrelation",
     "SerialCorrection",
+    "correlation_records",
+    "dominant_block",
     "serial_correction",
 ]
 
@@ -269,3 +272,28 @@ def serial_correction(
         if math.isfinite(ratio) and ratio > 1.0:
             out, inflation = np.asarray(sandwich, dtype=np.float64), math.sqrt(ratio)
     return SerialCorrection(out, inflation, tuple(blocks))
+
+
+def dominant_block(blocks: Sequence[BlockCorrelation]) -> BlockCorrelation | None:
+    """The block whose drift weighs most (largest ``share * time_constant``), or None."""
+    drifting = [b for b in blocks if b.share > 0.0]
+    return max(drifting, key=lambda b: b.share * b.time_constant) if drifting else None
+
+
+def correlation_records(blocks: Sequence[BlockCorrelation]) -> list[dict[str, Any]]:
+    """JSON-ready records of the blocks, one per run and group.
+
+    Keys: ``run``, ``group``, ``spacing_s``, ``lag1``, ``drift_share``, ``time_constant_s``
+    (``null`` when no drift was taken).
+    """
+    return [
+        {
+            "run": b.run,
+            "group": b.group,
+            "spacing_s": b.spacing,
+            "lag1": b.lag1,
+            "drift_share": b.share,
+            "time_constant_s": b.time_constant if b.share > 0.0 else None,
+        }
+        for b in blocks
+    ]

@@ -5,14 +5,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from calib.lsq_hac import dominant_block
 from calib.lsq_runs import LsqResult
 
-__all__ = ["ODOMETRY_NOISE", "LsqLimits", "lsq_verdict", "lsq_warnings"]
+__all__ = ["ODOMETRY_NOISE", "WARN_INFLATION", "LsqLimits", "lsq_verdict", "lsq_warnings"]
 
 
 ODOMETRY_NOISE = 1e-4
 """Heading noise (rad) below which a pose or odometry reference that agrees with the nominal
 geometry is suspected of being the wheels' own dead reckoning."""
+
+WARN_INFLATION = 2.0
+"""Widening of the ratio's interval by correlated residuals above which a warning is given."""
 
 
 @dataclass(frozen=True)
@@ -57,7 +61,9 @@ def lsq_verdict(
 
     Tests, in order: ``measurements``, ``distance``, ``outlier_share``, ``ratio_determined``,
     ``heading_sign`` (a negative estimated wheelbase: the heading reference turns against the
-    encoders), ``noise``, ``interval_width``.
+    encoders), ``noise``, ``interval_width`` (of the interval as widened for serially
+    correlated residuals, :mod:`calib.lsq_hac`; strong correlation is no refusal of its own:
+    the widened interval then usually fails this test).
     """
     lim = lim or LsqLimits()
     n = est.n_measurements - est.n_outliers
@@ -124,7 +130,13 @@ def lsq_verdict(
             (
                 f"interval too wide: the 95 % interval of the ratio is {width:.2g} wide, at "
                 f"most {bound:.2g} accepted (the larger of {lim.max_interval[0]:g} and "
-                f"{lim.max_interval[1]:g} x |ratio - 1|); drive a longer run"
+                f"{lim.max_interval[1]:g} x |ratio - 1|"
+                + (
+                    f"; widened {est.interval_inflation:.3g} x for correlated residuals"
+                    if est.interval_inflation > 1.0
+                    else ""
+                )
+                + "); drive a longer run"
             ),
         ),
     )
@@ -145,6 +157,9 @@ def lsq_warnings(
       and whose ratio equals the gains in force (``recorded_ratio``) within 3 sigma (and
       wheelbase, when estimated, the nominal): it may be the wheels' own dead reckoning,
       which calibrates the encoders against themselves.
+    - Residuals correlated over time that widen the interval more than
+      :data:`WARN_INFLATION` times (:mod:`calib.lsq_hac`): the reference drifts against
+      the encoders.
     """
     lim = lim or LsqLimits()
     out = []
@@ -164,5 +179,14 @@ def lsq_warnings(
             f"encoders' own dead reckoning to {_heading_noise(est):.1g} rad: is it the wheel "
             "odometry? A reference must be independent of the wheels (motion capture, scan "
             "matching)"
+        )
+    block = dominant_block(est.residual_correlation)
+    if est.interval_inflation > WARN_INFLATION and block is not None:
+        words = block.group.split()  # "<sensor> <quantity>" or "<sensor> position x"
+        quantity = words[-2] if words[-1] in ("x", "y") and len(words) > 2 else words[-1]
+        out.append(
+            f"the {quantity} residuals are correlated over {block.time_constant:.2g} s: the "
+            "reference drifts against the encoders (IMU yaw drift, slip, a wrong geometry); "
+            f"the interval is widened by {est.interval_inflation:.3g}"
         )
     return tuple(out)

@@ -28,6 +28,7 @@ import numpy as np
 from calib.errors import CalibError, ExitCode
 from calib.estimate import Estimate, EstimateLimits, estimate_gains
 from calib.extract import recorded_p
+from calib.lsq_hac import BlockCorrelation
 from calib.lsq_model import run_data
 from calib.lsq_runs import WHEELBASE_REFUSED, LsqResult, estimate_lsq_runs
 from calib.lsq_verdicts import LsqLimits, lsq_verdict, lsq_warnings
@@ -91,6 +92,10 @@ class MethodResult:
         sensors: Heading sources used (``sonar``, ``laser``, ...).
         refused: Messages about sources the estimator refused to use.
         warnings: Remarks that make the interval less trustworthy.
+        interval_inflation: ``lsq``: factor by which serially correlated residuals widened
+            the ratio's interval (1: none; :mod:`calib.lsq_hac`), else None.
+        residual_correlation: ``lsq``: per run and noise group, the residuals' measured
+            serial correlation.
         mrac: The MRAC estimate (``mrac`` only).
         lsq: The least-squares estimate (``lsq``; for ``mrac`` the one its ``crlb`` came from).
     """
@@ -117,6 +122,8 @@ class MethodResult:
     sensors: tuple[str, ...] = ()
     refused: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
+    interval_inflation: float | None = None
+    residual_correlation: tuple[BlockCorrelation, ...] = ()
     mrac: Estimate | None = None
     lsq: LsqResult | None = None
 
@@ -272,6 +279,8 @@ def _lsq_result(
         sensors=tuple(dict.fromkeys(lsq.sensors)),
         refused=lsq.refused,
         warnings=notes,
+        interval_inflation=lsq.interval_inflation,
+        residual_correlation=lsq.residual_correlation,
         lsq=lsq,
     )
 
