@@ -72,7 +72,8 @@ MIN_SHARE = 0.05
 """Smallest share of the residual variance in the slow part for a drift to be taken."""
 MIN_SAMPLES = 2.0
 """Shortest drift time constant taken, in sample spacings."""
-_TAUS = 48  # grid of time constants tried, log-spaced from 1 sample to m / 4
+_TAUS = 64  # grid of time constants tried, log-spaced from 1 sample to 100 m samples
+_LONGEST = 100.0  # the longest time constant tried, in block lengths (a random walk's limit)
 
 
 @dataclass(frozen=True)
@@ -163,7 +164,7 @@ def _drift_fit(
     fq = np.fft.rfft(q, size, axis=0)
     steps = np.minimum(np.arange(size), size - np.arange(size)).astype(np.float64)
     best = (math.inf, float(acov[0]), 0.0, 0.0)
-    for tau in spacing * np.geomspace(1.0, max(float(n_lag), 1.0), _TAUS):
+    for tau in spacing * np.geomspace(1.0, _LONGEST * m, _TAUS):
         toeplitz = (m - lags) * np.exp(-lags * spacing / tau)
         kernel = np.where(steps < m, np.exp(-steps * spacing / tau), 0.0)
         kq = np.fft.irfft(fq * np.fft.rfft(kernel)[:, None], size, axis=0)[:m]
