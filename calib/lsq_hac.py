@@ -61,6 +61,7 @@ from replay._types import FloatArray
 __all__ = [
     "MIN_SAMPLES",
     "MIN_SHARE",
+    "MIN_Z",
     "BlockCorrelation",
     "SerialCorrection",
     "correlation_records",
@@ -72,6 +73,9 @@ MIN_SHARE = 0.05
 """Smallest share of the residual variance in the slow part for a drift to be taken."""
 MIN_SAMPLES = 2.0
 """Shortest drift time constant taken, in sample spacings."""
+MIN_Z = 3.0
+"""Least significance of the drift variance (its estimate over its white-noise standard
+error) for a drift to be taken."""
 _TAUS = 64  # grid of time constants tried, log-spaced from 1 sample to 100 m samples
 _LONGEST = 100.0  # the longest time constant tried, in block lengths (a random walk's limit)
 
@@ -147,15 +151,17 @@ def _expected_lags(q: FloatArray, kq: FloatArray, toeplitz: FloatArray) -> Float
 
 def _drift_fit(
     acov: FloatArray, times: FloatArray, spacing: float, q: FloatArray
-) -> tuple[float, float, float]:
-    """``(w, c, tau)``: white and drift variances and the drift's time constant (s).
+) -> tuple[float, float, float, float]:
+    """``(w, c, tau, z)``: white and drift variances, the drift's time constant (s), and
+    ``c`` over its standard error under white residuals.
 
     Fitted (non-negative least squares over a grid of ``tau``) to the residuals'
     autocovariance ``acov`` at lags ``0 .. L`` samples by its expectation
     ``[(I - P) (w I + c K) (I - P)]`` summed along each lag and divided by ``m``, ``P``
     the projection on the fitted directions (orthonormal ``q``, shape ``(m, p)``). The
     fit takes the samples as evenly spaced at ``spacing`` (s); the sandwich then uses the
-    real times.
+    real times. The standard error takes the lagged products as independent with variance
+    ``gamma_0^2 / m`` (white residuals: Bartlett's formula).
     """
     m, n_lag = times.size, acov.size - 1
     lags = np.arange(n_lag + 1, dtype=np.float64)
@@ -163,16 +169,26 @@ def _drift_fit(
     size = 1 << (2 * m - 1).bit_length()
     fq = np.fft.rfft(q, size, axis=0)
     steps = np.minimum(np.arange(size), size - np.arange(size)).astype(np.float64)
-    best = (math.inf, float(acov[0]), 0.0, 0.0)
+    best = (math.inf, float(acov[0]), 0.0, 0.0, 0.0)
     for tau in spacing * np.geomspace(1.0, _LONGEST * m, _TAUS):
         toeplitz = (m - lags) * np.exp(-lags * spacing / tau)
         kernel = np.where(steps < m, np.exp(-steps * spacing / tau), 0.0)
         kq = np.fft.irfft(fq * np.fft.rfft(kernel)[:, None], size, axis=0)[:m]
         drift = _expected_lags(q, kq, toeplitz) / m
-        coef, norm = optimize.nnls(np.column_stack([white, drift]), acov)
+        design = np.column_stack([white, drift])
+        coef, norm = optimize.nnls(design, acov)
         if norm < best[0]:
-            best = (float(norm), float(coef[0]), float(coef[1]), float(tau))
-    return best[1], best[2], best[3]
+            gram = design.T @ design
+            se = float(acov[0]) / math.sqrt(m) * math.sqrt(max(_inv11(gram), 0.0))
+            z = float(coef[1]) / se if se > 0 else 0.0
+            best = (float(norm), float(coef[0]), float(coef[1]), float(tau), z)
+    return best[1], best[2], best[3], best[4]
+
+
+def _inv11(gram: FloatArray) -> float:
+    """``(G^-1)_11`` of a 2 x 2 Gram matrix (inf when singular)."""
+    det = float(gram[0, 0] * gram[1, 1] - gram[0, 1] * gram[1, 0])
+    return float(gram[0, 0]) / det if det > 0 else math.inf
 
 
 def _kernel_apply(times: FloatArray, tau: float, a: FloatArray) -> FloatArray:
@@ -220,13 +236,13 @@ def _block(
     acov = _autocovariance(e, max(max_lag, 1))
     gamma0 = float(acov[0])
     lag1 = float(acov[1] / gamma0) if gamma0 > 0 and m > 1 else 0.0
-    w, c, tau = gamma0, 0.0, 0.0
+    w, c, tau, z = gamma0, 0.0, 0.0, 0.0
     used = np.flatnonzero(np.linalg.norm(a, axis=0) > 0)
     if max_lag >= 4 and gamma0 > 0 and spacing > 0 and used.size < max_lag:
         q = np.linalg.qr(a[:, used])[0]
-        w, c, tau = _drift_fit(acov, times, spacing, q)
+        w, c, tau, z = _drift_fit(acov, times, spacing, q)
     share = c / (w + c) if w + c > 0 else 0.0
-    if not (share >= MIN_SHARE and tau >= MIN_SAMPLES * spacing):
+    if not (share >= MIN_SHARE and tau >= MIN_SAMPLES * spacing and z >= MIN_Z):
         c, tau, share = 0.0, 0.0, 0.0
     return BlockCorrelation(run, name, spacing, lag1, share, tau), w, c, tau
 
