@@ -152,8 +152,9 @@ def _expected_lags(q: FloatArray, kq: FloatArray, toeplitz: FloatArray) -> Float
 def _drift_fit(
     acov: FloatArray, times: FloatArray, spacing: float, q: FloatArray
 ) -> tuple[float, float, float, float]:
-    """``(w, c, tau, z)``: white and drift variances, the drift's time constant (s), and
-    ``c`` over its standard error under white residuals.
+    """``(w, c, tau, z)``: white and drift variances, time constant (s), significance.
+
+    ``z`` is ``c`` over its standard error under white residuals.
 
     Fitted (non-negative least squares over a grid of ``tau``) to the residuals'
     autocovariance ``acov`` at lags ``0 .. L`` samples by its expectation
