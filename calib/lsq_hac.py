@@ -41,7 +41,24 @@ A drift is taken only when it is evident: the correlated part must carry at leas
 give spurious fits of a few per cent at random lags, which would widen a white-noise
 interval by chance). The correction never narrows: when the sandwich gives the ratio a
 smaller variance than the independent model, the independent covariance is kept.
-``inflation`` is the factor on the ratio's standard deviation (and so on its interval).
+``inflation`` is the factor on the ratio's standard deviation.
+
+Degrees of freedom. The drift's variance is estimated from few independent stretches of
+it, about ``span / (2 tau)`` per block (at least :data:`MIN_STRETCHES` in all: a drift
+slower than the run is seen about once), so the sandwich variance is itself uncertain. The
+interval's t quantile takes Satterthwaite's degrees of freedom of the sum of a well-known
+white part and the drift part, ``nu = nu_d F^4 / (F^2 - 1)^2`` (``F^2`` the variance
+ratio, ``nu_d`` the stretches); a slight drift keeps nearly the fit's own degrees of
+freedom. In simulation (a 160 s run, 2 mrad white noise, seeds 0..59) the 95 % interval
+covered the ratio in 58 of 60 runs with an AR(1) drift of 10 s and 0.05 or 0.003 rad
+(the independent interval: 6 and 9 of 60). A random walk of 0.01 rad/sqrt(s), which has
+no time constant within the run, is only partly absorbed: 26 of 30 (seeds 3000..3029) and
+23 of 30 (seeds 4000..4029) covered, against 2 of 30 for the independent interval; a
+random walk's interval is still somewhat too narrow.
+
+Not a refusal. A strong correlation widens the interval, which then usually fails the
+``interval_width`` verdict; the estimate itself is not refused, the widened interval being
+the honest statement of what the run knows.
 """
 
 from __future__ import annotations
@@ -61,6 +78,7 @@ from replay._types import FloatArray
 __all__ = [
     "MIN_SAMPLES",
     "MIN_SHARE",
+    "MIN_STRETCHES",
     "MIN_Z",
     "BlockCorrelation",
     "SerialCorrection",
@@ -73,6 +91,8 @@ MIN_SHARE = 0.05
 """Smallest share of the residual variance in the slow part for a drift to be taken."""
 MIN_SAMPLES = 2.0
 """Shortest drift time constant taken, in sample spacings."""
+MIN_STRETCHES = 2.0
+"""Fewest independent drift stretches counted (a drift slower than the run has about one)."""
 MIN_Z = 3.0
 """Least significance of the drift variance (its estimate over its white-noise standard
 error) for a drift to be taken."""
@@ -111,11 +131,14 @@ class SerialCorrection:
             when it widens the ratio, else the independent one.
         inflation: Factor on the ratio's standard deviation (>= 1).
         blocks: Per run and group, the measured correlation.
+        dof: Effective degrees of freedom of the ratio's variance for its t quantile
+            (Satterthwaite, module docstring; inf without a drift).
     """
 
     covariance: FloatArray
     inflation: float
     blocks: tuple[BlockCorrelation, ...]
+    dof: float = math.inf
 
 
 def _autocovariance(e: FloatArray, max_lag: int) -> FloatArray:
@@ -272,7 +295,7 @@ def serial_correction(
     a_all = np.where(inlier[:, None], st.jac / scale[:, None], 0.0)
     e_all = np.where(inlier, st.residual / scale, 0.0)
     meat = a_all.T @ a_all
-    blocks, drifting = [], False
+    blocks, drifting, stretches = [], False, 0.0
     for start, stop, run, name, times in _segments(runs, st):
         a = a_all[start:stop]
         info, w, c, tau = _block(e_all[start:stop], a, times, run, name)
@@ -280,16 +303,18 @@ def serial_correction(
         if c <= 0.0:
             continue
         drifting = True
+        stretches += float(times[-1] - times[0]) / (2.0 * tau)
         s_a = w * a + c * _kernel_apply(times, tau, a)
         meat += a.T @ s_a - a.T @ a
-    out, inflation = cov, 1.0
+    out, inflation, dof = cov, 1.0, math.inf
     if drifting and np.all(np.isfinite(cov)) and cov[0, 0] > 0:
         sandwich = cov @ meat @ cov
         sandwich = 0.5 * (sandwich + sandwich.T)
         ratio = float(sandwich[0, 0] / cov[0, 0])
         if math.isfinite(ratio) and ratio > 1.0:
             out, inflation = np.asarray(sandwich, dtype=np.float64), math.sqrt(ratio)
-    return SerialCorrection(out, inflation, tuple(blocks))
+            dof = max(stretches, MIN_STRETCHES) * ratio**2 / (ratio - 1.0) ** 2
+    return SerialCorrection(out, inflation, tuple(blocks), dof)
 
 
 def dominant_block(blocks: Sequence[BlockCorrelation]) -> BlockCorrelation | None:

@@ -20,8 +20,9 @@ Model: :mod:`calib.lsq_model`; pooling of runs: :mod:`calib.pooling`. Procedure:
    ``q = (1 + delta) / (1 - delta)``; ``sigma = 2 sqrt(C_00) / (1 - delta)^2``. The wheelbase
    ``b_nom mu / g`` gets ``+- t sd`` with ``sd`` by the delta method from ``C``.
    Serially correlated residuals (a reference drifting against the encoders) replace ``C``
-   by a sandwich covariance that never narrows it (:mod:`calib.lsq_hac`;
-   ``interval_inflation`` the factor on the ratio's sd).
+   by a sandwich covariance that never narrows it and ``t`` by a quantile of the drift's
+   effective degrees of freedom (:mod:`calib.lsq_hac`; ``interval_inflation`` the factor
+   on the ratio's interval).
 5. Bound: the same information over all measurements (outliers included) with the final
    noise, independent errors; ``sigma_over_crlb = sigma / crlb`` (so about the inflation
    when the residuals are correlated).
@@ -121,8 +122,9 @@ class LsqResult:
         params: Names of the estimated parameters, in the covariance's order.
         covariance: Their covariance (units of the parameters), widened for serially
             correlated residuals (:mod:`calib.lsq_hac`).
-        interval_inflation: Factor on the ratio's standard deviation and interval from the
-            serial correlation of the residuals (1: none taken).
+        interval_inflation: Factor by which the serial correlation of the residuals widened
+            the ratio's 95 % interval: the sandwich's factor on the standard deviation
+            times the ratio of the t quantiles (1: none taken; :mod:`calib.lsq_hac`).
         residual_correlation: Per run and noise group, the residuals' measured correlation.
         ci95_independent: The ratio's 95 % interval with independent residuals (before the
             widening; for comparison).
@@ -325,17 +327,20 @@ def _result(
 ) -> LsqResult:
     serial = serial_correction(runs, fit.st, fit.sig, fit.inlier, fit.cov)
     x, cov = fit.x, serial.covariance
-    t95 = float(stats.t.ppf(0.975, fit.dof))
+    t_ind = float(stats.t.ppf(0.975, fit.dof))
+    t95 = float(stats.t.ppf(0.975, min(float(fit.dof), serial.dof)))
     delta = float(x[0])
     nan2 = (math.nan, math.nan)
     ratio, ci, ci_ind, sigma, crlb = math.nan, nan2, nan2, math.nan, math.nan
+    widening = 1.0
     sd = math.sqrt(cov[0, 0]) if np.isfinite(cov[0, 0]) else math.inf
     if determined and math.isfinite(sd):
         slope = 2.0 / (1.0 - delta) ** 2
         ratio = ratio_from_delta(delta)
         ci = (ratio_from_delta(delta - t95 * sd), ratio_from_delta(delta + t95 * sd))
-        sd_ind = sd / serial.inflation
-        ci_ind = (ratio_from_delta(delta - t95 * sd_ind), ratio_from_delta(delta + t95 * sd_ind))
+        half = t_ind * sd / serial.inflation
+        ci_ind = (ratio_from_delta(delta - half), ratio_from_delta(delta + half))
+        widening = t95 * serial.inflation / t_ind
         sigma = slope * sd
         crlb = slope * math.sqrt(information_inverse(weighted_jacobian(fit.st, fit.sig))[0, 0])
     else:
@@ -385,7 +390,7 @@ def _result(
         nuisance=tuple(nuisance),
         params=lay.names,
         covariance=cov,
-        interval_inflation=serial.inflation,
+        interval_inflation=widening,
         residual_correlation=serial.blocks,
         ci95_independent=ci_ind,
     )

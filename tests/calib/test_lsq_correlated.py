@@ -145,7 +145,8 @@ def test_a_drifting_reference_widens_the_interval_and_warns(long_run):
     width = est.ci95[1] - est.ci95[0]
     # equal in delta; q = (1 + delta) / (1 - delta) bends it by about delta * half-width
     assert width == pytest.approx(est.interval_inflation * ind, rel=1e-4)
-    assert est.sigma_over_crlb == pytest.approx(est.interval_inflation, rel=1e-6)
+    # the standard deviation grows by the sandwich, the interval also by its t quantile
+    assert 3.0 < est.sigma_over_crlb <= est.interval_inflation
     warnings = lsq_warnings(est, 1.0)
     assert any(
         w.startswith("the heading residuals are correlated over")
