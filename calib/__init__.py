@@ -46,6 +46,7 @@ from calib.identify import (
 )
 from calib.job import EstimateJob, EstimateOutcome, run_estimate
 from calib.lsq import LsqEstimate, estimate_lsq, wall_run_data
+from calib.lsq_hac import BlockCorrelation
 from calib.lsq_model import RunData, RunDataError, run_data
 from calib.lsq_runs import (
     BIAS_REFUSED,
@@ -135,6 +136,7 @@ __all__ = [
     "SETTLE_SHARE",
     "WHEELBASE_REFUSED",
     "ApiUsageError",
+    "BlockCorrelation",
     "Bounds",
     "CalibError",
     "Calibration",
