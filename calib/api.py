@@ -274,7 +274,8 @@ def replay(
     resolved = _resolved(log, _options(robot, heading))
     description = resolved.robot
     run = load_run(log, description, checks=checks, strict=strict)
-    return ReplayResult(tuple(replay_variants(run, description, chosen)), resolved.geometry_source)
+    replays = replay_variants(run, description, chosen, sonar_only=True)
+    return ReplayResult(tuple(replays), resolved.geometry_source)
 
 
 def compare(
@@ -310,7 +311,7 @@ def compare(
     resolved = _resolved(log, _options(robot, heading))
     description = resolved.robot
     run = load_run(log, description, checks=checks, strict=strict)
-    replays, rows = compare_variants(run, description, chosen)
+    replays, rows = compare_variants(run, description, chosen, sonar_only=True)
     inner = inner_loop_comparison(run, description) if inner_loop else None
     return CompareResult(tuple(rows), tuple(replays), inner, resolved.geometry_source)
 

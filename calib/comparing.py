@@ -179,10 +179,14 @@ def metrics(r: VariantReplay, carried: FloatArray | None = None) -> VariantMetri
 
 
 def compare_variants(
-    run: RunLog, robot: Robot, variants: list[Variant]
+    run: RunLog, robot: Robot, variants: list[Variant], *, sonar_only: bool = False
 ) -> tuple[list[VariantReplay], list[VariantMetrics]]:
-    """Replay ``variants`` over ``run`` and compute their metrics (same order)."""
-    replays = replay_variants(run, robot, variants)
+    """Replay ``variants`` over ``run`` and compute their metrics (same order).
+
+    ``sonar_only`` refuses a log of another heading source (see
+    :func:`calib.replaying.replay_variants`).
+    """
+    replays = replay_variants(run, robot, variants, sonar_only=sonar_only)
     carried = carried_share(run, robot, variants)
     return replays, [metrics(r, c) for r, c in zip(replays, carried, strict=True)]
 

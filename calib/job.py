@@ -361,7 +361,8 @@ def run_estimate(job: EstimateJob) -> EstimateOutcome:
         names = (job.method,)
     results = run_methods(names, runs, robots, law=job.law, gamma=job.gamma)
     if wheel_source(runs[0].metadata.mapping) == "odometry":
-        results = tuple(_odometry_verdict(r, robot) for r in results)
+        track = described[0].key_sources.get("wheelbase", "defaults")
+        results = tuple(_odometry_verdict(r, robot, track) for r in results)
     chosen, why = recommend(results) if job.method == "all" else (results[0], "")
     sources = tuple(
         (log.name, run.metadata.sha256 or "") for log, run in zip(job.logs, runs, strict=True)
@@ -425,15 +426,26 @@ ODOMETRY_SEPARATION_TOLERANCE = 0.25
 controller's odometry used, for wheels rebuilt from that odometry."""
 
 
-def _odometry_verdict(r: MethodResult, robot: Robot) -> MethodResult:
-    """Refuse an estimate from odometry whose heading disagrees with the controller's track.
+def _odometry_verdict(r: MethodResult, robot: Robot, track_source: str) -> MethodResult:
+    """Refuse an estimate from odometry the controller's geometry cannot back.
 
-    Wheels rebuilt from a controller's odometry turn exactly as its odometry does: an
-    estimated wheelbase far from the separation it used means the heading reference turns at
+    Wheels rebuilt from a controller's odometry are only those the controller computed with
+    its own separation and radii. On the built-in defaults (``track_source`` ``defaults``:
+    no robot file, controller YAML or URDF gave the separation) that geometry is a guess
+    the log cannot reveal (the fitted wheelbase over the assumed one is the odometry's turn
+    rate over the reference's, whatever is assumed), so the estimate is refused. An
+    estimated wheelbase far from the separation used means the heading reference turns at
     another rate than that odometry (a wrong separation or multiplier, or a reference that
-    is not what it seems), and a ratio fitted against it is not to be trusted.
+    is not what it seems): refused too, whatever the other verdicts said.
     """
-    if not r.converged or r.wheelbase is None:
+    if track_source == "defaults":
+        reason = (
+            "wheels rebuilt from a controller's odometry on the built-in geometry: give the "
+            "controller's wheel_separation, wheel_separation_multiplier and wheel_radius "
+            "(--controller-yaml, --urdf or the robot file); the log cannot tell them"
+        )
+        return replace(r, converged=False, reason=reason, failed_test="odometry_geometry")
+    if r.wheelbase is None or not math.isfinite(r.wheelbase):
         return r
     factor = r.wheelbase / robot.wheelbase
     if abs(factor - 1.0) <= ODOMETRY_SEPARATION_TOLERANCE:

@@ -45,6 +45,7 @@ __all__ = [
     "MethodUnsupportedError",
     "lsq_verdict",
     "recommend",
+    "refuse_without_sonar",
     "run_method",
     "run_methods",
     "supported_methods",
@@ -157,6 +158,26 @@ def _distance(runs: Sequence[RunLog], robots: Sequence[Robot]) -> float:
             rim = math.pi * robot.wheel_diameter / robot.encoder_counts_per_rev
             total += float(np.mean(run.ticks[-1] - run.ticks[0]) * rim)
     return total
+
+
+def refuse_without_sonar(run: RunLog, what: str) -> None:
+    """Refuse the paper's law on a log of another heading source (no sonar readings).
+
+    A log of no heading source at all gets the law's own verdict instead.
+
+    Args:
+        run: The log.
+        what: Who refuses, for the message (``mrac replays the paper's law``).
+
+    Raises:
+        MethodUnsupportedError: No sonar readings but a laser, IMU or pose reference.
+    """
+    carried = [c for c in (run.scan, run.imu, run.reference) if c is not None]
+    if not _has_sonar(run) and carried:
+        raise MethodUnsupportedError(
+            f"{what} on the two side sonars, and this log has no sonar readings but another "
+            "heading source: use calib estimate (--method lsq or auto)"
+        )
 
 
 def _has_sonar(run: RunLog) -> bool:
@@ -355,14 +376,8 @@ def run_methods(
             f"mrac estimates one run at a time, got {len(runs)} logs; pool several logs "
             "with --method lsq"
         )
-    first = runs[0]
-    carried = [c for c in (first.scan, first.imu, first.reference) if c is not None]
-    if "mrac" in names and not _has_sonar(first) and carried:
-        # A log of another heading source; a log of none gets the MRAC's own verdict.
-        raise MethodUnsupportedError(
-            "mrac replays the paper's law on the two side sonars, and this log has no sonar "
-            "readings but another heading source: use --method lsq (or auto)"
-        )
+    if "mrac" in names:
+        refuse_without_sonar(runs[0], "mrac replays the paper's law")
     lsq: LsqResult | CalibError
     if "lsq" in names:
         try:

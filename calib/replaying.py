@@ -88,14 +88,33 @@ def _group_key(variant: Variant, robot: Robot) -> tuple[object, ...]:
 
 
 def replay_variants(
-    run: RunLog, robot: Robot, variants: list[Variant], *, estimates: bool = True
+    run: RunLog,
+    robot: Robot,
+    variants: list[Variant],
+    *,
+    estimates: bool = True,
+    sonar_only: bool = False,
 ) -> list[VariantReplay]:
     """Replay every variant over ``run``; results in the order of ``variants``.
+
+    Args:
+        run: The recorded run.
+        robot: Its robot description.
+        variants: The variants to replay.
+        estimates: Also estimate each variant's converged gain.
+        sonar_only: Refuse a log whose heading source is not the sonars (``calib replay``
+            and ``calib compare``: the replayed law runs on the two side sonars).
 
     Raises:
         CalibError: A variant needs commands (u1 model form) the log does not have.
         ConfigError: A variant's gains violate the law's stability conditions.
+        MethodUnsupportedError: With ``sonar_only``, no sonar readings but another heading
+            source (a usage error).
     """
+    if sonar_only:
+        from calib.methods import refuse_without_sonar  # noqa: PLC0415 - methods imports us
+
+        refuse_without_sonar(run, "replay and compare replay the paper's law")
     groups: dict[tuple[object, ...], list[int]] = defaultdict(list)
     for i, v in enumerate(variants):
         groups[_group_key(v, robot)].append(i)

@@ -329,13 +329,34 @@ def resolve(log: Path, options: RobotOptions) -> ResolvedRobot:
         RobotFileError: An unreadable or invalid robot file, controller YAML or URDF.
         HeadingTopicError: An empty topic override.
     """
+    log = Path(log)
+    if options.controller is not None and options.controller_yaml is None:
+        raise HeadingTopicError("--controller names a node of --controller-yaml; give that file")
     path = options.robot_file if options.robot_file is not None else find_robot_file(log)
+    path = Path(path) if path is not None else None
     loaded = load_robot_file(path) if path is not None else None
     robot = loaded.robot if loaded is not None else Robot()
     written = loaded.keys if loaded is not None else frozenset()
     robot, sources = merge_geometry(
-        robot, written, options.controller_yaml, options.urdf, options.controller
+        robot,
+        written,
+        Path(options.controller_yaml) if options.controller_yaml is not None else None,
+        Path(options.urdf) if options.urdf is not None else None,
+        options.controller,
     )
+    csv_counts: tuple[str, ...] = ()
+    if _is_csv(log) and sources["encoder_counts_per_rev"] in ("controller-yaml", "urdf"):
+        # ROS wheel angles are radians, counted at a virtual resolution; a CSV log's ticks
+        # are the encoders' own counts, which only the robot file can give.
+        robot = replace(robot, encoder_counts_per_rev=_D.encoder_counts_per_rev)
+        sources["encoder_counts_per_rev"] = "defaults"
+        csv_counts = (
+            (
+                f"{log.name} is a CSV log of encoder counts: its encoder_counts_per_rev comes "
+                "from the robot file only (the controller YAML and URDF do not know it); "
+                f"using {_D.encoder_counts_per_rev}"
+            ),
+        )
     geometry = [sources["wheelbase"], sources["wheel_diameter"]]
     source = min(geometry, key=GEOMETRY_SOURCES.index)
     notes: tuple[str, ...] = ()
@@ -346,4 +367,16 @@ def resolve(log: Path, options: RobotOptions) -> ResolvedRobot:
         default = getattr(_D, key)
         notes = (f"no {key} given (robot file, --controller-yaml or --urdf): using {default:g} m",)
     keys = tuple((k, sources[k]) for k in GEOMETRY_KEYS)
-    return ResolvedRobot(with_topics(robot, options.topics), path, source, notes, keys)
+    return ResolvedRobot(
+        with_topics(robot, options.topics), path, source, (*notes, *csv_counts), keys
+    )
+
+
+def _is_csv(log: Path) -> bool:
+    """Whether ``log`` is a CSV log (by its content; a missing file by its suffix)."""
+    from formats.registry import detect_format  # noqa: PLC0415 - avoid an import cycle
+
+    try:
+        return detect_format(log) == "csv"
+    except (OSError, ValueError):
+        return log.suffix.lower() == ".csv"

@@ -48,6 +48,7 @@ from formats.export import (
     update_controller_file,
 )
 from formats.gains import (
+    GAINS_SCHEMA_VERSION,
     GainFile,
     read_gains,
     write_gains,
@@ -128,6 +129,7 @@ from formats.urdf import (
 __all__ = [
     "CSV_COLUMNS",
     "DEFAULT_LIMITS",
+    "GAINS_SCHEMA_VERSION",
     "HEADING_DEFAULTS",
     "HEADING_TYPES",
     "KINDS",

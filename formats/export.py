@@ -47,7 +47,7 @@ from formats.controller_file import (
     update_controller_file,
 )
 from formats.errors import ExportError
-from formats.gains import GainFile, gains_text
+from formats.gains import GAINS_SCHEMA_VERSION, GainFile, gains_text
 from formats.multipliers import (
     MULTIPLIER_KEYS,
     RATIO_TOLERANCE,
@@ -116,6 +116,7 @@ def export_text(
         return gains_text(gains)
     if fmt == "json":
         doc = {
+            "schema_version": GAINS_SCHEMA_VERSION,
             "encoder_compensation": {"c_left": gains.c_left, "c_right": gains.c_right},
             "ratio": gains.ratio,
             "ci95": list(gains.ci95),

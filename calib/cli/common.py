@@ -35,6 +35,7 @@ __all__ = [
     "progress_bar",
     "reported_errors",
     "reported_warnings",
+    "robot_line",
     "save_figure",
     "timed",
     "variants_from",
@@ -62,6 +63,21 @@ def variants_from(
     except CalibError as err:
         raise typer.BadParameter(str(err), param_hint="--gamma") from err
     return variants or [parse_variant(s) for s in default]
+
+
+def robot_line(path: Path | None, geometry_source: str) -> str:
+    """The ``robot:`` line of a command's text: the robot file, and where the geometry came from.
+
+    Args:
+        path: The robot file read, or None.
+        geometry_source: ``geometry_source`` of the resolved robot.
+    """
+    if path is None and geometry_source == "defaults":
+        return "robot: defaults (no robot file, controller YAML or URDF given)"
+    if path is not None and geometry_source == "robot-file":
+        return f"robot: {path}"
+    where = str(path) if path is not None else "no robot file"
+    return f"robot: {where} (geometry from {geometry_source})"
 
 
 def echo_json(doc: dict[str, Any], kind: str | None = None) -> None:

@@ -68,7 +68,7 @@ def compare(
         resolved = resolve_for(log, robot)
         description = resolved.robot
         run = load_run(log, description, progress, checks=not no_checks, strict=strict)
-        replays, rows = compare_variants(run, description, variants)
+        replays, rows = compare_variants(run, description, variants, sonar_only=True)
         if plot is not None:
             from calib.plots import comparison_figure  # noqa: PLC0415 - lazy matplotlib
 

@@ -16,6 +16,7 @@ from calib.cli.common import (
     Verbose,
     echo_json,
     log_command,
+    robot_line,
 )
 from calib.cli.robot_options import with_robot_options
 from calib.errors import NotConvergedError
@@ -220,7 +221,7 @@ def _print_text(job: EstimateOutcome) -> None:
     r = job.chosen or job.results[0]
     names = ", ".join(f for f, _ in job.sources) if len(job.sources) > 1 else job.source_file
     typer.echo(f"log: {names}  ({r.duration_s:.1f} s, {r.distance_m:.2f} m)")
-    typer.echo(f"robot: {job.robot_path or 'defaults (no robot file found)'}")
+    typer.echo(robot_line(job.robot_path, job.geometry_source))
     if job.robot.heading.topic is not None:
         typer.echo(f"heading: {job.robot.heading.topic}")
     if job.messages:

@@ -13,6 +13,7 @@ from calib.cli.common import (
     Verbose,
     echo_json,
     reported_errors,
+    robot_line,
     timed,
 )
 from calib.cli.robot_options import resolve_for, with_robot_options
@@ -45,7 +46,7 @@ def inspect(
     else:
         _print_text(report, resolved, quiet)
     if report.error:
-        typer.echo(f"calib: error: {report.error}", err=True)
+        typer.echo(f"calib: error: {' '.join(report.error.split())}", err=True)
         raise typer.Exit(int(ExitCode.INVALID_INPUT))
 
 
@@ -66,7 +67,7 @@ def _print_json(report: LogInspection, resolved: ResolvedRobot) -> None:
             "geometry_source": resolved.geometry_source,
             "mapping": [{"role": r, "topic": t, "why": w} for r, t, w in report.mapping],
             "messages": dict(report.messages),
-            "warnings": list(report.warnings),
+            "warnings": [*resolved.warnings, *report.warnings],
             "notes": list(report.notes),
             "wheel_source": report.wheel_source,
             "ignored": [t.name for t in report.topics if t.ignored],
@@ -79,9 +80,9 @@ def _print_json(report: LogInspection, resolved: ResolvedRobot) -> None:
 def _print_text(report: LogInspection, resolved: ResolvedRobot, quiet: bool) -> None:
     typer.echo(
         f"log: {report.path}  ({report.fmt}, {report.size_bytes / 1e6:.2f} MB, "
-        f"{report.duration_s:.2f} s)"
+        + (f"{report.duration_s:.2f} s)" if math.isfinite(report.duration_s) else "- s)")
     )
-    typer.echo(f"robot: {resolved.path or 'defaults (no robot file found)'}")
+    typer.echo(robot_line(resolved.path, resolved.geometry_source))
     typer.echo("topics:")
     for t in report.topics:
         rate = "-" if math.isnan(t.rate_hz) else f"{t.rate_hz:.1f} Hz"

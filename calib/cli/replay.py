@@ -54,6 +54,7 @@ def replay(
             load_run(log, description, progress, checks=not no_checks, strict=strict),
             description,
             variants,
+            sonar_only=True,
         )
     for r in results:
         s = r.summary()

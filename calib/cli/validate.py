@@ -15,6 +15,7 @@ from calib.cli.common import (
     Verbose,
     echo_json,
     log_command,
+    robot_line,
 )
 from calib.cli.robot_options import with_robot_options
 from calib.errors import ExitCode
@@ -111,7 +112,7 @@ def _print_text(done: ValidationOutcome) -> None:
         f"held-out log: {done.source_file}  ({v.n_measurements} {v.kind} measurements from "
         f"{v.sensor} over {v.span_m:.2f} m)"
     )
-    typer.echo(f"robot: {done.robot_path or 'defaults (no robot file found)'}")
+    typer.echo(robot_line(done.robot_path, done.geometry_source))
     for c in v.comparisons:
         typer.echo(_line(c))
     if v.worse:

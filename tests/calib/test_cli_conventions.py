@@ -131,7 +131,14 @@ def test_python_m_calib_runs_the_command_line():
     assert bad.stderr.startswith("calib: error: ")
 
 
-def test_show_completion_prints_a_bash_script():
+@pytest.fixture
+def named_shell(monkeypatch):
+    """Completion for a named shell: typer otherwise detects the shell the test runs in
+    (which fails when pytest runs in the background, without a shell around it)."""
+    monkeypatch.setenv("_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION", "1")
+
+
+def test_show_completion_prints_a_bash_script(named_shell):
     result = runner.invoke(app, ["--show-completion", "bash"])
     assert result.exit_code == ExitCode.OK
     assert "complete -o default -F _calib_completion calib" in result.stdout
@@ -161,7 +168,7 @@ def test_completion_completes_commands_and_the_robot_flags():
     assert flags.stdout.split() == ["--wheels-topic"]
 
 
-def test_install_completion_writes_into_home(tmp_path):
+def test_install_completion_writes_into_home(tmp_path, named_shell):
     result = runner.invoke(app, ["--install-completion", "bash"], env={"HOME": str(tmp_path)})
     assert result.exit_code == ExitCode.OK, result.output
     script = tmp_path / ".bash_completions" / "calib.sh"
@@ -572,3 +579,28 @@ def test_controller_without_its_yaml_is_a_usage_error(bare_log):
     result = runner.invoke(app, ["inspect", str(bare_log), "--controller", "diff_drive"])
     assert result.exit_code == 2
     assert "--controller-yaml" in result.output
+
+
+@pytest.mark.parametrize("command", ["replay", "compare"])
+def test_replay_and_compare_refuse_a_log_without_sonars(command):
+    # The replayed law runs on the two side sonars: an IMU log gets a usage error naming
+    # calib estimate, not a table of NaN rows with exit 0.
+    result = runner.invoke(app, [command, str(ROOT / "sample_logs" / "legs_imu.mcap")])
+    assert result.exit_code == ExitCode.USAGE, result.output
+    assert "calib estimate" in result.output
+    report = runner.invoke(
+        app, ["report", str(ROOT / "sample_logs" / "legs_imu.mcap"), "-o", "/dev/null/x.pdf"]
+    )
+    assert "two side sonars" not in report.output  # report still works on such a log
+
+
+def test_robot_line_says_where_the_geometry_came_from(bare_log, tmp_path):
+    controllers = tmp_path / "c.yaml"
+    controllers.write_text(
+        "diff_drive_controller:\n  ros__parameters:\n    wheel_separation: 0.52\n"
+        "    wheel_radius: 0.076\n"
+    )
+    done = runner.invoke(app, ["inspect", str(bare_log), "--controller-yaml", str(controllers)])
+    assert "robot: no robot file (geometry from controller-yaml)" in done.stdout
+    bare = runner.invoke(app, ["inspect", str(bare_log)])
+    assert "robot: defaults (no robot file, controller YAML or URDF given)" in bare.stdout

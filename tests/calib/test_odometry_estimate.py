@@ -62,3 +62,18 @@ def test_jackal_estimate_is_refused_when_the_imu_turns_far_less_than_the_odometr
     assert not outcome.converged
     assert summary["failed_test"] == "odometry_separation"
     assert "wheel_separation_multiplier" in summary["reason"]
+
+
+def test_odometry_wheels_on_the_built_in_geometry_are_refused(tmp_path):
+    # Without a robot file, controller YAML or URDF the separation the controller used is a
+    # guess the log cannot reveal: no "converged" on the built-in defaults.
+    log = REALBAGS / "robot_localization-husky-test1.bag"
+    if not log.is_file():
+        pytest.fail(f"{log} is missing: the real-bag tests need ../shared/realbags")
+    outcome = run_estimate(EstimateJob(log=log, robot=RobotOptions()))
+    summary = outcome.summary()
+    assert summary["geometry_source"] == "defaults"
+    assert summary["wheel_source"] == "odometry"
+    assert not outcome.converged
+    assert summary["failed_test"] == "odometry_geometry"
+    assert "--controller-yaml" in summary["reason"]

@@ -229,3 +229,37 @@ def test_hostile_ros_files_name_the_file(tmp_path):
     assert str(f["bad_urdf"]) in str(err.value)
     with pytest.raises(RobotFileError, match="no diff_drive_controller parameters"):
         resolve(LOG, RobotOptions(controller_yaml=f["bad_yaml"]))
+
+
+def test_a_csv_log_keeps_real_encoder_counts_under_a_controller_yaml(tmp_path):
+    # A CSV log's ticks are the encoders' own counts: the virtual resolution a controller
+    # YAML gives ROS wheel angles must not be used for them (it would scale the travel).
+    import shutil
+
+    from calib.robot_config import ROS_COUNTS_PER_REV, RobotOptions, resolve
+    from formats.robot import Robot
+
+    log = Path(shutil.copy(Path("sample_logs/wall_taped.csv"), tmp_path / "run.csv"))
+    controllers = tmp_path / "c.yaml"
+    controllers.write_text(
+        "diff_drive_controller:\n  ros__parameters:\n    wheel_separation: 0.52\n"
+        "    wheel_radius: 0.076\n"
+    )
+    done = resolve(log, RobotOptions(controller_yaml=controllers))
+    assert done.robot.encoder_counts_per_rev == Robot().encoder_counts_per_rev
+    assert done.key_sources["encoder_counts_per_rev"] == "defaults"
+    assert any("CSV log of encoder counts" in w for w in done.warnings)
+    # A ROS log keeps the virtual resolution (its wheels are radians).
+    bag = tmp_path / "run.mcap"
+    bag.write_bytes(Path("sample_logs/wall_laser.mcap").read_bytes())
+    ros = resolve(bag, RobotOptions(controller_yaml=controllers))
+    assert ros.robot.encoder_counts_per_rev == ROS_COUNTS_PER_REV
+    # String paths are accepted, as in the README's example.
+    assert resolve(str(log), RobotOptions(controller_yaml=str(controllers))).robot == done.robot
+
+
+def test_controller_without_its_yaml_is_refused_by_resolve(tmp_path):
+    from calib.robot_config import HeadingTopicError, RobotOptions, resolve
+
+    with pytest.raises(HeadingTopicError, match="--controller-yaml"):
+        resolve(tmp_path / "run.csv", RobotOptions(controller="diff_drive_controller"))

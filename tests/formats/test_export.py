@@ -179,6 +179,7 @@ def test_json_export():
     doc = json.loads(export_text(GAINS, "json", "ignored"))
     assert doc["ratio"] == pytest.approx(GAINS.c_right)
     assert doc["diff_drive_controller"]["wheel_separation_multiplier"] == 1.0
+    assert doc["schema_version"] == 1  # every JSON document carries it
 
 
 def test_update_in_place_changes_only_the_two_radius_values(tmp_path):
