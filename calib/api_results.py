@@ -78,17 +78,6 @@ def _nan(value: float | None) -> float:
     return math.nan if value is None else float(value)
 
 
-def _plain(value: Any) -> Any:
-    """JSON-ready form of a (nested) dataclass; non-finite floats become None."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, tuple | list):
-        return [_plain(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def _choice(what: str, value: str, allowed: Sequence[str]) -> None:
     if value not in allowed:
         raise PlotChoiceError(f"unknown {what} {value!r}; one of {', '.join(allowed)}")

@@ -160,7 +160,7 @@ def _distance(runs: Sequence[RunLog], robots: Sequence[Robot]) -> float:
     return total
 
 
-def refuse_without_sonar(run: RunLog, what: str) -> None:
+def refuse_without_sonar(run: RunLog, what: str, instead: str) -> None:
     """Refuse the paper's law on a log of another heading source (no sonar readings).
 
     A log of no heading source at all gets the law's own verdict instead.
@@ -168,6 +168,7 @@ def refuse_without_sonar(run: RunLog, what: str) -> None:
     Args:
         run: The log.
         what: Who refuses, for the message (``mrac replays the paper's law``).
+        instead: What to use instead, for the message.
 
     Raises:
         MethodUnsupportedError: No sonar readings but a laser, IMU or pose reference.
@@ -176,7 +177,7 @@ def refuse_without_sonar(run: RunLog, what: str) -> None:
     if not _has_sonar(run) and carried:
         raise MethodUnsupportedError(
             f"{what} on the two side sonars, and this log has no sonar readings but another "
-            "heading source: use calib estimate (--method lsq or auto)"
+            f"heading source: use {instead}"
         )
 
 
@@ -377,7 +378,7 @@ def run_methods(
             "with --method lsq"
         )
     if "mrac" in names:
-        refuse_without_sonar(runs[0], "mrac replays the paper's law")
+        refuse_without_sonar(runs[0], "mrac replays the paper's law", "--method lsq (or auto)")
     lsq: LsqResult | CalibError
     if "lsq" in names:
         try:

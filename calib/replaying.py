@@ -114,7 +114,9 @@ def replay_variants(
     if sonar_only:
         from calib.methods import refuse_without_sonar  # noqa: PLC0415 - methods imports us
 
-        refuse_without_sonar(run, "replay and compare replay the paper's law")
+        refuse_without_sonar(
+            run, "replay and compare replay the paper's law", "calib estimate (lsq)"
+        )
     groups: dict[tuple[object, ...], list[int]] = defaultdict(list)
     for i, v in enumerate(variants):
         groups[_group_key(v, robot)].append(i)

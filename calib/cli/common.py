@@ -27,6 +27,7 @@ __all__ = [
     "LogArg",
     "NoChecks",
     "Quiet",
+    "SaveResultsOpt",
     "Strict",
     "VariantOpt",
     "Verbose",
@@ -63,6 +64,18 @@ def variants_from(
     except CalibError as err:
         raise typer.BadParameter(str(err), param_hint="--gamma") from err
     return variants or [parse_variant(s) for s in default]
+
+
+SaveResultsOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--save-results",
+        metavar="DIR",
+        help="Also write the JSON result, the path figure and the dead-reckoned "
+        "trajectories (TUM and CSV) into DIR.",
+    ),
+]
+"""``--save-results DIR`` of estimate and validate (see :mod:`calib.results_dir`)."""
 
 
 def robot_line(path: Path | None, geometry_source: str) -> str:

@@ -12,6 +12,7 @@ import typer
 from calib.cli.common import (
     NoChecks,
     Quiet,
+    SaveResultsOpt,
     Strict,
     Verbose,
     echo_json,
@@ -83,15 +84,7 @@ def estimate(
     force: Annotated[
         bool, typer.Option(help="Write the gain file even when the estimate did not converge.")
     ] = False,
-    save_results: Annotated[
-        Path | None,
-        typer.Option(
-            "--save-results",
-            metavar="DIR",
-            help="Also write the JSON result, the path figure and the dead-reckoned "
-            "trajectories (TUM and CSV) into DIR.",
-        ),
-    ] = None,
+    save_results: SaveResultsOpt = None,
     no_checks: NoChecks = False,
     strict: Strict = False,
     quiet: Quiet = False,

@@ -11,6 +11,7 @@ import typer
 from calib.cli.common import (
     NoChecks,
     Quiet,
+    SaveResultsOpt,
     Strict,
     Verbose,
     echo_json,
@@ -43,15 +44,7 @@ def validate(
     as_json: Annotated[
         bool, typer.Option("--json", help="Print one JSON object instead of text.")
     ] = False,
-    save_results: Annotated[
-        Path | None,
-        typer.Option(
-            "--save-results",
-            metavar="DIR",
-            help="Also write the JSON result, the path figure and the dead-reckoned "
-            "trajectories (TUM and CSV) into DIR.",
-        ),
-    ] = None,
+    save_results: SaveResultsOpt = None,
     no_checks: NoChecks = False,
     strict: Strict = False,
     quiet: Quiet = False,
