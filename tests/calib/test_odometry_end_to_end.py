@@ -58,6 +58,7 @@ class Controller:
     radius: float = 0.076  # wheel_radius (m)
     left: float = 1.0  # left_wheel_radius_multiplier
     right: float = 1.002  # right_wheel_radius_multiplier
+    window: int = 1  # velocity_rolling_window_size (cycles)
 
     def ros1_yaml(self) -> str:
         """The controller's parameters as a ROS 1 YAML."""
@@ -90,8 +91,9 @@ def controller_twist(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Stamps (ns), v (m/s) and w (rad/s) a diff_drive_controller publishes.
 
-    One message per control cycle from the encoder increments of that cycle; the first
-    message (no increment before it) has a zero twist.
+    One message per control cycle (50 Hz here) from the encoder increments: the mean of the
+    last ``c.window`` cycles' twists (``velocity_rolling_window_size``); the first message
+    (no increment before it) has a zero twist.
     """
     dphi = np.diff(angles, axis=0)
     dt = np.diff(time_s)
@@ -100,7 +102,15 @@ def controller_twist(
     v = (left + right) / (2.0 * dt)
     w = (right - left) / (c.separation * c.separation_multiplier * dt)
     stamps = np.round(time_s * 1e9).astype(np.int64)
-    return stamps, np.concatenate([[0.0], v]), np.concatenate([[0.0], w])
+    return stamps, rolling_mean(v, c.window), rolling_mean(w, c.window)
+
+
+def rolling_mean(per_cycle: np.ndarray, window: int) -> np.ndarray:
+    """The published values: 0 first, then the mean of the last ``window`` cycles' values."""
+    total = np.concatenate([[0.0], np.cumsum(per_cycle)])
+    end = np.arange(1, per_cycle.size + 1)
+    start = np.maximum(end - window, 0)
+    return np.concatenate([[0.0], (total[end] - total[start]) / (end - start)])
 
 
 def sim_legs(seed: int, *, imu: bool = True) -> SimResult:
@@ -217,10 +227,16 @@ def estimate(log: Path, **options: Any) -> EstimateOutcome:
     return run_estimate(EstimateJob(log=log, robot=RobotOptions(**options)))
 
 
-def cli_estimate(log: Path, *args: str, code: int = ExitCode.OK) -> dict[str, Any]:
+ANY_VERDICT = (ExitCode.OK, ExitCode.NOT_CONVERGED)
+"""Exit codes of an estimate that was made, converged or not."""
+
+
+def cli_estimate(
+    log: Path, *args: str, code: int | tuple[int, ...] = ExitCode.OK
+) -> dict[str, Any]:
     """``calib estimate LOG ARGS --json``: the JSON (the exit code checked)."""
     result = runner.invoke(app, ["estimate", str(log), *args, "--json"])
-    assert result.exit_code == code, result.output
+    assert result.exit_code in (code if isinstance(code, tuple) else (code,)), result.output
     doc: dict[str, Any] = json.loads(result.stdout)
     return doc
 
@@ -399,3 +415,33 @@ def test_sinusoidal_heading_keeps_the_ratio(tmp_path):
     assert covers(doc["ci95"], RATIO)
     assert abs(doc["ratio"] - RATIO) < 3 * doc["sigma"]
     assert abs(doc["wheelbase"] - TRUE_WHEELBASE) < 0.01
+
+
+def test_a_rolling_window_keeps_the_interval_honest(tmp_path, legs_imu):
+    # diff_drive_controller's default velocity_rolling_window_size is 10 cycles: the rebuilt
+    # angles are averaged over 0.2 s and 90 ms late. Whatever the verdict, the interval
+    # given must still hold the truth.
+    c = Controller(window=10)
+    bag = write_bag(tmp_path / "rolling.bag", legs_imu.runs.main, c)
+    yaml = controller_yaml(tmp_path, c)
+    doc = cli_estimate(bag, "--controller-yaml", str(yaml), code=ANY_VERDICT)
+    assert doc["wheel_source"] == "odometry"
+    assert covers(doc["ci95"], RATIO)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the lag of a rolling-window twist ((W - 1)/2 cycles) is not modelled: with the "
+    "default window of 10 cycles at 50 Hz the interval is ~50 times that of the per-cycle "
+    "twist of the same run (refused interval_width) and the ratio is ~5e-4 high on every seed",
+)
+def test_a_rolling_window_estimate_is_as_good_as_the_per_cycle_one(tmp_path, legs_imu):
+    sim = legs_imu.runs.main
+    per_cycle, rolling = Controller(), Controller(window=10)
+    yaml = controller_yaml(tmp_path, rolling)  # the window is not a YAML key read here
+    base = estimate(write_bag(tmp_path / "cycle.bag", sim, per_cycle), controller_yaml=yaml)
+    doc = estimate(write_bag(tmp_path / "rolling.bag", sim, rolling), controller_yaml=yaml)
+    first, second = base.summary(), doc.summary()
+    assert doc.converged, second["reason"]
+    assert second["sigma"] < 3 * first["sigma"]
+    assert abs(second["ratio"] - RATIO) < 3 * first["sigma"]
