@@ -213,7 +213,8 @@ def summary_table(
     """A two-column table (quantity, value) filling the axes; long values wrap.
 
     Values wrap at the number of characters the value column holds at ``fontsize`` with the
-    widest common glyphs (0.7 em, a conservative bound), so no text leaves its cell.
+    widest common glyphs (0.7 em, a conservative bound), so no text leaves its cell; they
+    wrap at spaces (not inside a hyphenated word such as ``least-squares``).
 
     Args:
         ax: Axes to draw in (its frame is switched off).
@@ -230,7 +231,9 @@ def summary_table(
     chars = [max(8, int(w * axes_pt / (0.7 * fontsize)) - 2) for w in widths]
     wrapped = [
         tuple(
-            "\n".join(textwrap.wrap(text, n, break_long_words=True) or [""])
+            "\n".join(
+                textwrap.wrap(text, n, break_long_words=True, break_on_hyphens=False) or [""]
+            )
             for text, n in zip(row, chars, strict=True)
         )
         for row in rows

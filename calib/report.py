@@ -5,9 +5,10 @@ convergence (Fig. 13b/16b), (3) the path dead-reckoned with nominal and calibrat
 the log's reference where it has one (Fig. 13c; axes not to scale), with the lateral error
 of both dead reckonings against the reference, or else against the sonars' wall line,
 against the distance travelled, (4) raw and filtered sonar readings with the discarded ones
-marked, (5) a summary page (a table); for a run that turns through a full circle (a
-square), also (6) the final positions with and without compensation (Fig. 17). A page whose
-data the log does not have says so on the page.
+marked, (5) a summary page (a table, :mod:`calib.report_summary`: the estimate used, with
+its method, interval and verdict, and "n/a" where a quantity does not apply); for a run that
+turns through a full circle (a square), also (6) the final positions with and without
+compensation (Fig. 17). A page whose data the log does not have says so on the page.
 
 The calibrated path uses the gain file when given, else this log's estimate: the MRAC's
 (sonar wall runs) or, when that gives none, the least-squares estimate's (ratio, and its
@@ -26,6 +27,7 @@ from calib.comparing import compare_variants
 from calib.errors import CalibError
 from calib.estimate import Estimate, estimate_gains
 from calib.plots import no_data, path_figure, summary_table
+from calib.report_summary import SummaryInputs, fmt, summary_numbers, summary_rows
 from calib.robot_config import filter_config, sim_config
 from calib.trajectory import (
     LateralError,
@@ -49,7 +51,16 @@ from replay.sonar import trimmed_mean
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["Calibration", "Report", "build_report", "calibration_for", "path_page", "tracks"]
+    from calib.methods import MethodResult
+
+__all__ = [
+    "Calibration",
+    "Report",
+    "build_report",
+    "calibration_for",
+    "path_page",
+    "tracks",
+]
 
 
 @dataclass(frozen=True)
@@ -60,31 +71,42 @@ class Calibration:
         ratio: Diameter ratio ``d_R / d_L`` (NaN: none).
         wheelbase: Estimated wheelbase (m), or None for the nominal one.
         source: Where they came from (``gain file``, ``mrac``, ``lsq``, or ``none``).
+        result: The least-squares estimate when ``source`` is ``lsq`` (its interval and
+            verdict), else None.
+        why: Why there is no ratio (``source`` ``none``), else empty.
     """
 
     ratio: float
     wheelbase: float | None = None
     source: str = "none"
+    result: MethodResult | None = None
+    why: str = ""
+
+
+def _log_calibration(run: RunLog, robot: Robot, estimate: Estimate | None) -> Calibration:
+    """This log's estimate: the MRAC's when it gives a gain, else the least squares'."""
+    if estimate is not None and math.isfinite(estimate.ratio):
+        return Calibration(estimate.ratio, None, "mrac")
+    from calib.methods import run_method  # noqa: PLC0415 - avoid an import cycle
+
+    mrac = f"mrac: {estimate.reason}; " if estimate is not None and estimate.reason else ""
+    try:
+        result = run_method("lsq", [run], robot)
+    except (CalibError, FormatError, ValueError) as err:
+        return Calibration(math.nan, why=f"{mrac}lsq: {err}")
+    if not math.isfinite(result.ratio):
+        return Calibration(math.nan, why=f"{mrac}lsq: {result.reason or 'no ratio'}")
+    wheelbase = result.wheelbase if result.wheelbase is not None and result.wheelbase > 0 else None
+    return Calibration(result.ratio, wheelbase, "lsq", result)
 
 
 def calibration_for(
     run: RunLog, robot: Robot, gains: GainFile | None, estimate: Estimate | None
 ) -> Calibration:
-    """The gain file's parameters, else the MRAC estimate's, else the least squares'."""
+    """The gain file's parameters, else :func:`_log_calibration`'s."""
     if gains is not None:
         return Calibration(gains.ratio, gains.wheelbase, "gain file")
-    if estimate is not None and math.isfinite(estimate.ratio):
-        return Calibration(estimate.ratio, None, "mrac")
-    from calib.methods import run_method  # noqa: PLC0415 - avoid an import cycle
-
-    try:
-        result = run_method("lsq", [run], robot)
-    except (CalibError, FormatError, ValueError):
-        return Calibration(math.nan)
-    if not math.isfinite(result.ratio):
-        return Calibration(math.nan)
-    wheelbase = result.wheelbase if result.wheelbase is not None and result.wheelbase > 0 else None
-    return Calibration(result.ratio, wheelbase, "lsq")
+    return _log_calibration(run, robot, estimate)
 
 
 def tracks(run: RunLog, robot: Robot, calibration: Calibration) -> tuple[Trajectory, ...]:
@@ -261,9 +283,6 @@ def _replay_pages(
     return ("orientation", orient), ("gain", gain)
 
 
-_SOURCES = {"mrac": "MRAC estimate", "lsq": "least-squares estimate"}
-
-
 def _num(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
@@ -277,90 +296,17 @@ def _final_errors(run: RunLog, robot: Robot, found: tuple[Trajectory, ...]) -> d
     }
 
 
-def _summary_rows(
-    run: RunLog,
-    robot: Robot,
-    estimate: Estimate,
-    calibration: Calibration,
-    contours: tuple[float, float],
-    lateral: dict[str, Any],
-) -> list[tuple[str, str]]:
-    verdict = "converged" if estimate.converged else f"NOT converged: {estimate.reason}"
-    finals = ", ".join(f"{k} {v * 1000:+.1f} mm" for k, v in lateral["final_m"].items() if v)
-    against = lateral["against"]
-    return [
-        ("log", str(run.metadata.source)),
-        ("duration, distance", f"{run.duration:.1f} s, {estimate.distance_m:.2f} m"),
-        (
-            "MRAC estimate",
-            (
-                f"c_left = 1, c_right = {estimate.c_right:.6f} (95 % interval "
-                f"{estimate.ci95[0]:.6f} .. {estimate.ci95[1]:.6f})"
-            ),
-        ),
-        (
-            "adaptation",
-            (
-                f"{estimate.mrac.law.value} law, gamma {estimate.mrac.gamma:g}, gamma_p "
-                f"{estimate.mrac.effective_gamma_p:g}, u1 {estimate.mrac.u1.value}"
-            ),
-        ),
-        ("verdict", verdict),
-        (
-            "orientations",
-            (
-                f"{estimate.n_steps} adaptation steps, {estimate.n_measurements} orientations, "
-                f"{estimate.n_discarded} discarded"
-            ),
-        ),
-        (
-            "calibrated path",
-            f"ratio {calibration.ratio:.6f}"
-            + (f", wheelbase {calibration.wheelbase:.6f} m" if calibration.wheelbase else "")
-            + f" (from the {_SOURCES.get(calibration.source, calibration.source)})"
-            if math.isfinite(calibration.ratio)
-            else "none (no ratio from this log)",
-        ),
-        (
-            "final contour error",
-            f"without adaptation {contours[0] * 1000:.1f} mm, with {contours[1] * 1000:.1f} mm",
-        ),
-        (
-            "final lateral error",
-            f"against the {against}: {finals}" if against else str(lateral["missing"]),
-        ),
-        (
-            "robot",
-            (
-                f"wheelbase {robot.wheelbase} m, wheel diameter {robot.wheel_diameter} m, "
-                f"{robot.encoder_counts_per_rev} counts/rev, T = {robot.control_period} s"
-            ),
-        ),
-        (
-            "drive, coupling",
-            (
-                f"ka {robot.drive.ka}, kb {robot.drive.kb}; cross-coupling kp "
-                f"{robot.cross_coupling.kp}, ki {robot.cross_coupling.ki} "
-                f"({robot.cross_coupling.coupled_on})"
-            ),
-        ),
-        (
-            "sonar",
-            (
-                f"wall {robot.sonar.wall_side}, separation {robot.sonar.separation} m, filter "
-                f"{robot.sonar.filter_threshold} m / {robot.sonar.filter_min_readings} of "
-                f"{robot.sonar.readings_per_measurement}"
-            ),
-        ),
-    ]
-
-
 def build_report(run: RunLog, robot: Robot, gains: GainFile | None = None) -> Report:
-    """Figures of the report (matplotlib ``Figure`` objects, not saved) and its numbers."""
+    """Figures of the report (matplotlib ``Figure`` objects, not saved) and its numbers.
+
+    The summary page and ``Report.summary`` show this log's estimate (:func:`_log_calibration`:
+    the one the calibrated path uses without a gain file) and the calibration used.
+    """
     from matplotlib.figure import Figure  # noqa: PLC0415
 
     estimate: Estimate = estimate_gains(run, robot)
-    calibration = calibration_for(run, robot, gains, estimate)
+    own = _log_calibration(run, robot, estimate)
+    calibration = calibration_for(run, robot, gains, estimate) if gains is not None else own
     replays, rows = compare_variants(
         run, robot, [parse_variant("without:adapt=off"), parse_variant("with")]
     )
@@ -368,11 +314,21 @@ def build_report(run: RunLog, robot: Robot, gains: GainFile | None = None) -> Re
     found = tracks(run, robot, calibration)
     pages.append(("path", path_page(run, robot, found)))
     pages.append(("sonar", _sonar_page(run, robot)))
-    lateral = _final_errors(run, robot, found)
-    contours = (rows[0].final_contour_m, rows[1].final_contour_m)
-    table = _summary_rows(run, robot, estimate, calibration, contours, lateral)
+    inputs = SummaryInputs(
+        run=run,
+        robot=robot,
+        estimate=estimate,
+        used=own.source,
+        lsq=own.result,
+        why_none=own.why,
+        calibration=(calibration.ratio, calibration.wheelbase, calibration.source),
+        contours=(rows[0].final_contour_m, rows[1].final_contour_m),
+        lateral=_final_errors(run, robot, found),
+    )
+    table = summary_rows(inputs)
     if gains is not None:
-        table.insert(3, ("gain file", f"c_right/c_left = {gains.ratio:.6f} ({gains.source_file})"))
+        file_row = ("gain file", f"c_right/c_left = {fmt(gains.ratio)} ({gains.source_file})")
+        table.insert(2, file_row)
     summary = Figure(figsize=(8, 6), layout="constrained")
     summary_table(summary.subplots(), table)
     summary.suptitle("summary")
@@ -380,23 +336,5 @@ def build_report(run: RunLog, robot: Robot, gains: GainFile | None = None) -> Re
     nominal = found[0]
     if abs(nominal.yaw[-1] - nominal.yaw[0]) > 1.5 * math.pi:
         pages.append(("square", _square_page(run, robot, calibration.ratio, found)))
-    numbers = {
-        "source": run.metadata.source,
-        "duration_s": run.duration,
-        "distance_m": estimate.distance_m,
-        "mrac": {
-            "c_right": _num(estimate.c_right),
-            "ci95": [_num(estimate.ci95[0]), _num(estimate.ci95[1])],
-            "converged": estimate.converged,
-            "reason": estimate.reason,
-        },
-        "calibration": {
-            "ratio": _num(calibration.ratio),
-            "wheelbase": calibration.wheelbase,
-            "source": calibration.source,
-        },
-        "final_contour_m": {"without": _num(contours[0]), "with": _num(contours[1])},
-        "lateral_error": lateral,
-        "pages": [name for name, _ in pages],
-    }
+    numbers = summary_numbers(inputs, [name for name, _ in pages])
     return Report(tuple(pages), found, numbers)
