@@ -534,8 +534,14 @@ def report(
         CalibError: An implausible log.
     """
     log = Path(path)
-    description = _resolved(log, _options(robot, heading)).robot
+    resolved = _resolved(log, _options(robot, heading))
+    description = resolved.robot
     run = load_run(log, description, checks=checks, strict=strict)
     return ReportResult(
-        build_report(run, description, read_gains(Path(gains)) if gains is not None else None)
+        build_report(
+            run,
+            description,
+            read_gains(Path(gains)) if gains is not None else None,
+            wheelbase_source=resolved.key_sources.get("wheelbase", resolved.geometry_source),
+        )
     )

@@ -41,6 +41,7 @@ from calib.trajectory import (
 from calib.variants import parse_variant
 from formats.errors import FormatError
 from formats.gains import GainFile
+from formats.odom_wheels import wheel_source
 from formats.robot import Robot
 from formats.run import RunLog
 from replay.path import square_path
@@ -83,8 +84,16 @@ class Calibration:
     why: str = ""
 
 
-def _log_calibration(run: RunLog, robot: Robot, estimate: Estimate | None) -> Calibration:
-    """This log's estimate: the MRAC's when it gives a gain, else the least squares'."""
+def _log_calibration(
+    run: RunLog, robot: Robot, estimate: Estimate | None, wheelbase_source: str | None = None
+) -> Calibration:
+    """This log's estimate: the MRAC's when it gives a gain, else the least squares'.
+
+    For wheels rebuilt from a controller's odometry the least squares get ``calib
+    estimate``'s odometry verdict (refused on the built-in geometry, ``wheelbase_source``
+    ``defaults``; None: where the wheelbase came from is unknown, only the separation is
+    checked).
+    """
     if estimate is not None and math.isfinite(estimate.ratio):
         return Calibration(estimate.ratio, None, "mrac")
     from calib.methods import run_method  # noqa: PLC0415 - avoid an import cycle
@@ -96,6 +105,10 @@ def _log_calibration(run: RunLog, robot: Robot, estimate: Estimate | None) -> Ca
         return Calibration(math.nan, why=f"{mrac}lsq: {err}")
     if not math.isfinite(result.ratio):
         return Calibration(math.nan, why=f"{mrac}lsq: {result.reason or 'no ratio'}")
+    if wheel_source(run.metadata.mapping) == "odometry":
+        from calib.job import _odometry_verdict  # noqa: PLC0415 - avoid an import cycle
+
+        result = _odometry_verdict(result, robot, wheelbase_source or "unknown")
     wheelbase = result.wheelbase if result.wheelbase is not None and result.wheelbase > 0 else None
     return Calibration(result.ratio, wheelbase, "lsq", result)
 
@@ -296,16 +309,30 @@ def _final_errors(run: RunLog, robot: Robot, found: tuple[Trajectory, ...]) -> d
     }
 
 
-def build_report(run: RunLog, robot: Robot, gains: GainFile | None = None) -> Report:
+def build_report(
+    run: RunLog,
+    robot: Robot,
+    gains: GainFile | None = None,
+    *,
+    wheelbase_source: str | None = None,
+) -> Report:
     """Figures of the report (matplotlib ``Figure`` objects, not saved) and its numbers.
 
     The summary page and ``Report.summary`` show this log's estimate (:func:`_log_calibration`:
     the one the calibrated path uses without a gain file) and the calibration used.
+
+    Args:
+        run: The log.
+        robot: Its robot description.
+        gains: Gain file for the calibrated path (None: this log's estimate).
+        wheelbase_source: Where the robot's wheelbase came from (``ResolvedRobot.key_sources``;
+            ``defaults`` refuses an estimate from wheels rebuilt from odometry, as ``calib
+            estimate`` does); None when unknown.
     """
     from matplotlib.figure import Figure  # noqa: PLC0415
 
     estimate: Estimate = estimate_gains(run, robot)
-    own = _log_calibration(run, robot, estimate)
+    own = _log_calibration(run, robot, estimate, wheelbase_source)
     calibration = calibration_for(run, robot, gains, estimate) if gains is not None else own
     replays, rows = compare_variants(
         run, robot, [parse_variant("without:adapt=off"), parse_variant("with")]

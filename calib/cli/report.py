@@ -130,7 +130,12 @@ def report(
         resolved = resolve_for(log, robot)
         description = resolved.robot
         run = load_run(log, description, progress, checks=not no_checks, strict=strict)
-        built = build_report(run, description, read_gains(gains) if gains else None)
+        built = build_report(
+            run,
+            description,
+            read_gains(gains) if gains else None,
+            wheelbase_source=resolved.key_sources.get("wheelbase", "defaults"),
+        )
         written = _write_all(built.pages, output, png)
         if save_results is not None:
             from calib.results_dir import report_results  # noqa: PLC0415 - lazy matplotlib

@@ -171,3 +171,23 @@ def test_the_summary_numbers_have_at_most_six_significant_digits(name):
     assert len(tokens) > 20
     assert max(_significant(t) for t in tokens) <= 6, [t for t in tokens if _significant(t) > 6]
     assert math.isfinite(report.summary["distance_m"])
+
+
+@pytest.mark.slow
+def test_odometry_wheels_on_the_built_in_geometry_get_the_estimates_verdict(tmp_path):
+    from tests.realbags import realbag
+
+    bag = realbag("robot_localization-husky-test1.bag")
+    estimated = runner.invoke(app, ["estimate", str(bag), "--json"])
+    assert estimated.exit_code == ExitCode.NOT_CONVERGED, estimated.output
+    cli = json.loads(estimated.stdout)
+    assert cli["failed_test"] == "odometry_geometry"
+    folder = tmp_path / "results"
+    args = ["report", str(bag), "-o", str(tmp_path / "r.pdf"), "--save-results", str(folder)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == ExitCode.OK, result.output
+    numbers = json.loads((folder / f"{bag.stem}.report.json").read_text(encoding="utf-8"))
+    assert numbers["estimate"]["method"] == cli["method"] == "lsq"
+    assert numbers["estimate"]["c_right"] == pytest.approx(cli["c_right"], rel=1e-12)
+    assert numbers["estimate"]["converged"] is False
+    assert numbers["estimate"]["reason"] == cli["reason"]
