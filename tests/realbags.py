@@ -6,11 +6,47 @@ a test that silently skips would let the readers regress on the bags real record
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import pytest
 
-REALBAGS = Path(__file__).resolve().parents[1].parent / "shared" / "realbags"
+_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _origin() -> Path | None:
+    """The repository this checkout was cloned from, when it is a local folder."""
+    try:
+        url = subprocess.run(
+            ["git", "-C", str(_ROOT), "config", "--get", "remote.origin.url"],
+            capture_output=True,
+            text=True,
+            check=False,
+            timeout=10,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    path = (
+        Path(url.removeprefix("file://"))
+        if url and "://" not in url.replace("file://", "")
+        else None
+    )
+    return path if path is not None and path.is_dir() else None
+
+
+def _locate() -> Path:
+    """``../shared/realbags`` beside the checkout, else beside the local repository it was
+    cloned from (a clean clone in a scratch folder); the first when neither has it."""
+    beside = _ROOT.parent / "shared" / "realbags"
+    origin = _origin()
+    if not beside.exists() and origin is not None:
+        cloned = origin.resolve().parent / "shared" / "realbags"
+        if cloned.exists():
+            return cloned
+    return beside
+
+
+REALBAGS = _locate()
 """``../shared/realbags`` from the repository root (its README gives the true counts)."""
 
 

@@ -14,8 +14,7 @@ import pytest
 
 from calib.job import EstimateJob, run_estimate
 from calib.robot_config import RobotOptions
-
-REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
+from tests.realbags import realbag
 
 HUSKY = """
 wheel_separation: 0.555
@@ -32,9 +31,7 @@ encoder_counts_per_rev: 1048576
 
 
 def _job(tmp_path: Path, bag: str, robot: str) -> EstimateJob:
-    log = REALBAGS / bag
-    if not log.is_file():
-        pytest.fail(f"{log} is missing: the real-bag tests need ../shared/realbags")
+    log = realbag(bag)
     robot_file = tmp_path / "robot.yaml"
     robot_file.write_text(robot)
     return EstimateJob(log=log, robot=RobotOptions(robot_file=robot_file))
@@ -67,9 +64,7 @@ def test_jackal_estimate_is_refused_when_the_imu_turns_far_less_than_the_odometr
 def test_odometry_wheels_on_the_built_in_geometry_are_refused(tmp_path):
     # Without a robot file, controller YAML or URDF the separation the controller used is a
     # guess the log cannot reveal: no "converged" on the built-in defaults.
-    log = REALBAGS / "robot_localization-husky-test1.bag"
-    if not log.is_file():
-        pytest.fail(f"{log} is missing: the real-bag tests need ../shared/realbags")
+    log = realbag("robot_localization-husky-test1.bag")
     outcome = run_estimate(EstimateJob(log=log, robot=RobotOptions()))
     summary = outcome.summary()
     assert summary["geometry_source"] == "defaults"

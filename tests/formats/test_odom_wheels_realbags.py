@@ -21,8 +21,8 @@ from formats.bags import typestore
 from formats.odom_wheels import wheel_source
 from formats.registry import read_log
 from formats.robot import Robot
+from tests.realbags import realbag
 
-REALBAGS = Path(__file__).resolve().parents[2].parent / "shared" / "realbags"
 COUNTS = 1 << 20
 BAGS = {
     # bag: (odometry topic, its messages, Imu messages, separation, multiplier, radius)
@@ -36,10 +36,7 @@ BAGS = {
 
 
 def _bag(name: str) -> Path:
-    path = REALBAGS / name
-    if not path.is_file():
-        pytest.fail(f"{path} is missing: the real-bag tests need ../shared/realbags")
-    return path
+    return realbag(name)
 
 
 def _pose_track(path: Path, topic: str) -> tuple[float, float]:
