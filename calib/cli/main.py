@@ -10,8 +10,10 @@ import typer
 from typer.core import TyperGroup
 
 from calib.cli import compare as compare_cmd
+from calib.cli import drift as drift_cmd
 from calib.cli import estimate as estimate_cmd
 from calib.cli import export as export_cmd
+from calib.cli import history as history_cmd
 from calib.cli import inspect as inspect_cmd
 from calib.cli import plan as plan_cmd
 from calib.cli import replay as replay_cmd
@@ -99,8 +101,10 @@ def _root(
 
 
 app.command("compare")(compare_cmd.compare)
+app.command("drift")(drift_cmd.drift)
 app.command("estimate")(estimate_cmd.estimate)
 app.command("export")(export_cmd.export)
+app.command("history")(history_cmd.history)
 app.command("inspect")(inspect_cmd.inspect)
 app.command("plan")(plan_cmd.plan)
 app.command("replay")(replay_cmd.replay)

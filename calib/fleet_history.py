@@ -1,0 +1,357 @@
+"""The fleet results store, read: each robot's calibrations in date order.
+
+The store is the SQLite file ``calib batch`` writes (schema version 1, described in the
+README's fleet section): a ``results`` table, one row per (log, robot file, method,
+parameters), and a ``baselines`` table naming each robot's baseline row. This module only
+reads it, except :func:`set_baseline`, which writes one ``baselines`` row in a transaction.
+
+A robot's series is one row per log: of one method (``--method``, else ``auto`` when the robot
+has it, else the method of its most recently written row) and one parameter set (``--params``,
+else that of the method's most recently written row); a log calibrated with several robot
+files counts once, by its most recently written row. Rows are ordered by the log's date
+(``start_ns``), then its SHA-256; rows without a date come last and are left out of the
+statistics.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from calib.drift import Z95
+from calib.errors import CalibError
+
+__all__ = [
+    "STORE_VERSION",
+    "RobotSeries",
+    "StoreError",
+    "StoreRow",
+    "iso_date",
+    "open_store",
+    "robot_ids",
+    "robot_series",
+    "set_baseline",
+]
+
+STORE_VERSION = 1
+"""``PRAGMA user_version`` of the results store this module reads."""
+
+_COLUMNS = (
+    "log_sha256, robot_sha256, method, params, robot_id, log_path, start_ns, date_source, "
+    "ratio, ratio_low, ratio_high, sigma_over_crlb, verdict, reason, finished_ns"
+)
+
+
+class StoreError(CalibError, ValueError):
+    """The results store is missing, not a store, or does not hold what was asked for."""
+
+
+def _float(value: Any) -> float:
+    return float(value) if value is not None else math.nan
+
+
+@dataclass(frozen=True)
+class StoreRow:
+    """One calibration of one log, as the store holds it.
+
+    Attributes:
+        log_sha256: SHA-256 of the log.
+        robot_sha256: SHA-256 of the robot file's bytes (empty when none).
+        method: The estimate method asked (``auto``, ``mrac``, ``lsq``, ...).
+        params: Canonical JSON of the law and its gains.
+        robot_id: The robot.
+        log_path: Where the log was.
+        start_ns: The log's date (ns since the epoch, UTC), or None when unknown.
+        date_source: Where the date came from (``stamp``, ``file_name``, ``file_time``).
+        ratio: Estimated ``d_R / d_L`` (NaN when none).
+        ratio_low: Lower end of its 95 % interval (NaN when none).
+        ratio_high: Upper end.
+        sigma_over_crlb: The estimate's sigma over the Cramér-Rao bound (NaN when unknown).
+        verdict: ``converged``, ``not_converged``, ``refused`` or ``failed``.
+        reason: Why not converged (empty when converged).
+        finished_ns: When the row was written (ns since the epoch).
+    """
+
+    log_sha256: str
+    robot_sha256: str
+    method: str
+    params: str
+    robot_id: str
+    log_path: str
+    start_ns: int | None
+    date_source: str
+    ratio: float
+    ratio_low: float
+    ratio_high: float
+    sigma_over_crlb: float
+    verdict: str
+    reason: str
+    finished_ns: int
+
+    @classmethod
+    def from_record(cls, record: tuple[Any, ...]) -> StoreRow:
+        """A row from the columns of ``_COLUMNS``, in that order."""
+        (sha, robot_sha, method, params, robot_id, path, start, source) = record[:8]
+        ratio, low, high, soc, verdict, reason, finished = record[8:]
+        return cls(
+            log_sha256=str(sha),
+            robot_sha256=str(robot_sha),
+            method=str(method),
+            params=str(params),
+            robot_id=str(robot_id),
+            log_path=str(path),
+            start_ns=int(start) if start is not None else None,
+            date_source=str(source),
+            ratio=_float(ratio),
+            ratio_low=_float(low),
+            ratio_high=_float(high),
+            sigma_over_crlb=_float(soc),
+            verdict=str(verdict),
+            reason=str(reason),
+            finished_ns=int(finished),
+        )
+
+    @property
+    def sigma(self) -> float:
+        """Standard deviation of the ratio from its 95 % interval (NaN when none)."""
+        return (self.ratio_high - self.ratio_low) / (2.0 * Z95)
+
+    @property
+    def usable(self) -> bool:
+        """Converged, dated, with a finite ratio inside a finite interval of positive width."""
+        return (
+            self.verdict == "converged"
+            and self.start_ns is not None
+            and all(math.isfinite(v) for v in (self.ratio, self.ratio_low, self.ratio_high))
+            and self.ratio_high > self.ratio_low
+        )
+
+    @property
+    def date(self) -> str | None:
+        """The log's date as ISO 8601 UTC (None when unknown)."""
+        return iso_date(self.start_ns)
+
+
+def iso_date(ns: int | None) -> str | None:
+    """``ns`` since the epoch as ``YYYY-MM-DDTHH:MM:SSZ`` (None stays None)."""
+    if ns is None:
+        return None
+    return datetime.fromtimestamp(ns / 1e9, UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+@dataclass(frozen=True)
+class RobotSeries:
+    """A robot's calibrations of one method and parameter set, one per log, in date order.
+
+    Attributes:
+        robot_id: The robot.
+        method: The method of every row.
+        params: The parameters of every row (canonical JSON).
+        rows: The rows, by date (undated last).
+        baseline_sha256: The log the ``baselines`` table names for this robot, or None.
+        methods: Every method the store holds for the robot.
+    """
+
+    robot_id: str
+    method: str
+    params: str
+    rows: tuple[StoreRow, ...]
+    baseline_sha256: str | None
+    methods: tuple[str, ...]
+
+    @property
+    def usable(self) -> tuple[StoreRow, ...]:
+        """The rows the statistics use (:attr:`StoreRow.usable`), in date order."""
+        return tuple(r for r in self.rows if r.usable)
+
+
+@contextmanager
+def open_store(path: Path, *, write: bool = False) -> Iterator[sqlite3.Connection]:
+    """Open the results store ``path`` (read-only unless ``write``) and check its schema.
+
+    Raises:
+        StoreError: No such file, not an SQLite database, another schema version, or no
+            ``results`` table.
+    """
+    if not path.is_file():
+        raise StoreError(f"{path}: no results store (calib batch writes it)")
+    uri = path.resolve().as_uri() + ("?mode=rw" if write else "?mode=ro")
+    try:
+        conn = sqlite3.connect(uri, uri=True, isolation_level=None)
+    except sqlite3.Error as err:
+        raise StoreError(f"{path}: cannot open the results store: {err}") from err
+    try:
+        try:
+            version = int(conn.execute("PRAGMA user_version").fetchone()[0])
+            tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
+        except sqlite3.DatabaseError as err:
+            raise StoreError(f"{path}: not a results store: {err}") from err
+        if version != STORE_VERSION or "results" not in tables:
+            raise StoreError(
+                f"{path}: not a results store of schema version {STORE_VERSION} "
+                f"(user_version {version}, tables: {', '.join(sorted(tables)) or 'none'})"
+            )
+        yield conn
+    except sqlite3.Error as err:
+        raise StoreError(f"{path}: cannot read the results store: {err}") from err
+    finally:
+        conn.close()
+
+
+def robot_ids(conn: sqlite3.Connection) -> tuple[str, ...]:
+    """Every robot in the store, sorted."""
+    return tuple(
+        str(r[0]) for r in conn.execute("SELECT DISTINCT robot_id FROM results ORDER BY 1")
+    )
+
+
+def _same_params(stored: str, wanted: Any) -> bool:
+    try:
+        return bool(json.loads(stored) == wanted)
+    except ValueError:
+        return False
+
+
+def robot_series(
+    conn: sqlite3.Connection,
+    robot_id: str,
+    method: str | None = None,
+    params: str | None = None,
+) -> RobotSeries:
+    """The robot's series (see the module for which rows).
+
+    Args:
+        conn: An open store.
+        robot_id: The robot.
+        method: Only this method's rows (default: ``auto`` when present, else the method of
+            the robot's most recently written row).
+        params: Only rows with these parameters (JSON, compared as parsed; default: those of
+            the method's most recently written row).
+
+    Raises:
+        StoreError: No rows for the robot, its method or its parameters; ``params`` is not
+            JSON.
+    """
+    records = conn.execute(
+        f"SELECT {_COLUMNS} FROM results WHERE robot_id = ?",  # noqa: S608 - constant columns
+        (robot_id,),
+    ).fetchall()
+    rows = [StoreRow.from_record(tuple(r)) for r in records]
+    if not rows:
+        raise StoreError(f"no calibrations of robot {robot_id!r} in the store")
+    methods = tuple(sorted({r.method for r in rows}))
+    latest = max(rows, key=lambda r: (r.finished_ns, r.log_sha256))
+    chosen = method if method is not None else ("auto" if "auto" in methods else latest.method)
+    rows = [r for r in rows if r.method == chosen]
+    if not rows:
+        raise StoreError(
+            f"robot {robot_id!r} has no calibrations of method {chosen!r} "
+            f"(it has: {', '.join(methods)})"
+        )
+    if params is not None:
+        try:
+            wanted = json.loads(params)
+        except ValueError as err:
+            raise StoreError(f"--params is not JSON: {err}") from err
+        rows = [r for r in rows if _same_params(r.params, wanted)]
+        if not rows:
+            raise StoreError(f"robot {robot_id!r} has no {chosen} calibrations with {params}")
+    else:
+        newest = max(rows, key=lambda r: (r.finished_ns, r.log_sha256)).params
+        rows = [r for r in rows if r.params == newest]
+    by_log: dict[str, StoreRow] = {}
+    for r in sorted(rows, key=lambda r: (r.finished_ns, r.robot_sha256)):
+        by_log[r.log_sha256] = r  # the most recently written row of each log wins
+    ordered = sorted(
+        by_log.values(),
+        key=lambda r: (r.start_ns is None, r.start_ns or 0, r.log_sha256),
+    )
+    return RobotSeries(
+        robot_id=robot_id,
+        method=chosen,
+        params=ordered[0].params,
+        rows=tuple(ordered),
+        baseline_sha256=_baseline_of(conn, robot_id),
+        methods=methods,
+    )
+
+
+def _baseline_of(conn: sqlite3.Connection, robot_id: str) -> str | None:
+    tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
+    if "baselines" not in tables:
+        return None
+    found = conn.execute(
+        "SELECT log_sha256 FROM baselines WHERE robot_id = ?", (robot_id,)
+    ).fetchone()
+    return str(found[0]) if found is not None else None
+
+
+_BASELINES = """CREATE TABLE IF NOT EXISTS baselines (
+    robot_id    TEXT PRIMARY KEY,
+    log_sha256  TEXT NOT NULL,
+    set_ns      INTEGER NOT NULL
+)"""
+
+
+def set_baseline(
+    conn: sqlite3.Connection,
+    series: RobotSeries,
+    log_sha256: str | None,
+    now_ns: int,
+) -> StoreRow:
+    """Make a converged row of ``series`` the robot's baseline (one transaction).
+
+    Args:
+        conn: A store opened for writing.
+        series: The robot's series (:func:`robot_series`).
+        log_sha256: The row's log SHA-256, or a unique prefix of it (at least 8 characters);
+            None: the robot's latest converged row.
+        now_ns: When (ns since the epoch), stored as ``set_ns``.
+
+    Returns:
+        The baseline row.
+
+    Raises:
+        StoreError: No such row among the robot's converged rows, or an ambiguous prefix.
+    """
+    usable = series.usable
+    if log_sha256 is None:
+        if not usable:
+            raise StoreError(f"robot {series.robot_id!r} has no converged calibration")
+        row = usable[-1]
+    else:
+        wanted = log_sha256.strip().lower()
+        matches = [r for r in series.rows if len(wanted) >= 8 and r.log_sha256.startswith(wanted)]
+        if len(matches) != 1:
+            raise StoreError(
+                f"robot {series.robot_id!r} has {'no' if not matches else 'several'} "
+                f"{series.method} calibrations of a log whose SHA-256 starts with {wanted!r}"
+                + (" (give at least 8 characters)" if len(wanted) < 8 else "")
+            )
+        row = matches[0]
+        if not row.usable:
+            raise StoreError(
+                f"robot {series.robot_id!r}: the calibration of {row.log_path} is "
+                f"{row.verdict.replace('_', ' ')}"
+                + ("" if row.start_ns is not None else " (undated)")
+                + ": a baseline must be a converged, dated calibration"
+            )
+    conn.execute("BEGIN IMMEDIATE")
+    try:
+        conn.execute(_BASELINES)
+        conn.execute(
+            "INSERT OR REPLACE INTO baselines (robot_id, log_sha256, set_ns) VALUES (?, ?, ?)",
+            (series.robot_id, row.log_sha256, now_ns),
+        )
+    except BaseException:
+        conn.execute("ROLLBACK")
+        raise
+    conn.execute("COMMIT")
+    return row
