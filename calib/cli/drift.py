@@ -39,6 +39,8 @@ __all__ = [
 DbOpt = Annotated[
     Path, typer.Option("--db", metavar="FILE", help="Results store written by calib batch.")
 ]
+
+
 def _positive(value: float) -> float:
     if not value > 0.0:
         raise typer.BadParameter(f"{value:g} is not positive")

@@ -76,7 +76,7 @@ Z95 = 1.959963984540054
 
 def ns(when: datetime) -> int:
     """A datetime as ns since the epoch."""
-    return int(round(when.timestamp())) * 10**9
+    return round(when.timestamp()) * 10**9
 
 
 def row(
@@ -92,7 +92,7 @@ def row(
     log: str | None = None,
     robot_sha256: str = "",
     finished_ns: int | None = None,
-    start_ns: int | None | str = "from-day",
+    start_ns: int | str | None = "from-day",
 ) -> dict[str, Any]:
     """One row of the results table: ``day`` days after :data:`START`, interval +- 1.96 sigma."""
     name = log or f"/logs/{robot_id}/day{day:07.2f}.csv"
