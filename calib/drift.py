@@ -27,10 +27,6 @@ shift) is taken, and the row farthest from it is removed when it is more than
 ``outlier_sigmas`` (5) of its own sigma off; then the fits are redone, at most
 ``max_outlier_share`` of the series removed. Two consecutive rows at the end that agree
 with each other are a shift, not outliers.
-
-The drift bound compares two calibrations: the latest against the baseline. It is exceeded
-when ``|latest - baseline| - 1.96 * sqrt(s_latest^2 + s_baseline^2) > bound``: the 95 %
-interval of the difference lies entirely beyond the bound.
 """
 
 from __future__ import annotations
@@ -46,13 +42,11 @@ from replay._types import FloatArray
 
 __all__ = [
     "Z95",
-    "BoundCheck",
     "Change",
     "DriftConfig",
     "DriftConfigError",
     "Shift",
     "Trend",
-    "bound_check",
     "detect_change",
     "flag_outliers",
     "shift_null_maxima",
@@ -198,50 +192,12 @@ class Change:
     false_alarm: float
 
 
-@dataclass(frozen=True)
-class BoundCheck:
-    """The latest calibration against the baseline.
-
-    Attributes:
-        difference: ``latest - baseline`` (ratio, dimensionless).
-        difference_sigma: ``sqrt(s_latest^2 + s_baseline^2)``.
-        excess: ``|difference| - 1.96 * difference_sigma``: how far the difference is from
-            zero beyond its 95 % interval (negative: not even that far).
-        bound: The bound (ratio).
-        beyond: ``excess > bound``.
-    """
-
-    difference: float
-    difference_sigma: float
-    excess: float
-    bound: float
-    beyond: bool
-
-
 def sigmas_from_interval(low: FloatArray, high: FloatArray) -> FloatArray:
     """Standard deviations (ratio) of 95 % intervals ``[low, high]``: ``(high - low) / 3.92``."""
     out: FloatArray = (np.asarray(high, dtype=np.float64) - np.asarray(low, dtype=np.float64)) / (
         2.0 * Z95
     )
     return out
-
-
-def bound_check(
-    baseline: float, baseline_sigma: float, latest: float, latest_sigma: float, bound: float
-) -> BoundCheck:
-    """Whether ``latest`` differs from ``baseline`` by more than ``bound`` beyond its interval.
-
-    Args:
-        baseline: Baseline ratio (dimensionless) and its standard deviation.
-        baseline_sigma: Its standard deviation.
-        latest: Latest ratio.
-        latest_sigma: Its standard deviation.
-        bound: The allowed difference (ratio, positive).
-    """
-    difference = latest - baseline
-    sigma = math.hypot(latest_sigma, baseline_sigma)
-    excess = abs(difference) - Z95 * sigma
-    return BoundCheck(difference, sigma, excess, bound, excess > bound)
 
 
 def shift_statistics(

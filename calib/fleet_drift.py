@@ -4,25 +4,30 @@ The series analysed is the robot's usable rows (converged, dated, with an interv
 baseline on: the row the ``baselines`` table names (``calib drift --set-baseline``), else its
 first usable row. Change detection (:func:`calib.drift.detect_change`) runs on it; the bound
 compares its latest row that is not an outlier with the baseline (the first row that is not
-an outlier, when none was set).
+an outlier, when none was set): it is exceeded when
+``|latest - baseline| - 1.96 * sqrt(s_latest^2 + s_baseline^2) > bound``, the 95 % interval
+of the difference lying entirely beyond the bound.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from calib.drift import BoundCheck, Change, DriftConfig, bound_check, detect_change
+from calib.drift import Z95, Change, DriftConfig, detect_change
 from calib.errors import ExitCode
 from calib.fleet_history import RobotSeries, StoreRow
 
 __all__ = [
     "DEFAULT_BOUND",
     "NS_PER_DAY",
+    "BoundCheck",
     "RobotDrift",
     "analyse",
+    "bound_check",
     "drift_document",
     "history_document",
     "row_document",
@@ -34,6 +39,44 @@ DEFAULT_BOUND = 0.002
 
 NS_PER_DAY = 86_400 * 10**9
 """Nanoseconds in a day (the dates of :mod:`calib.drift` are in days)."""
+
+
+@dataclass(frozen=True)
+class BoundCheck:
+    """The latest calibration against the baseline.
+
+    Attributes:
+        difference: ``latest - baseline`` (ratio, dimensionless).
+        difference_sigma: ``sqrt(s_latest^2 + s_baseline^2)``.
+        excess: ``|difference| - 1.96 * difference_sigma``: how far the difference is from
+            zero beyond its 95 % interval (negative: not even that far).
+        bound: The bound (ratio).
+        beyond: ``excess > bound``.
+    """
+
+    difference: float
+    difference_sigma: float
+    excess: float
+    bound: float
+    beyond: bool
+
+
+def bound_check(
+    baseline: float, baseline_sigma: float, latest: float, latest_sigma: float, bound: float
+) -> BoundCheck:
+    """Whether ``latest`` differs from ``baseline`` by more than ``bound`` beyond its interval.
+
+    Args:
+        baseline: Baseline ratio (dimensionless) and its standard deviation.
+        baseline_sigma: Its standard deviation.
+        latest: Latest ratio.
+        latest_sigma: Its standard deviation.
+        bound: The allowed difference (ratio, positive).
+    """
+    difference = latest - baseline
+    sigma = math.hypot(latest_sigma, baseline_sigma)
+    excess = abs(difference) - Z95 * sigma
+    return BoundCheck(difference, sigma, excess, bound, excess > bound)
 
 
 @dataclass(frozen=True)

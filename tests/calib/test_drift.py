@@ -13,10 +13,8 @@ import pytest
 from scipy import stats
 
 from calib.drift import (
-    Z95,
     DriftConfig,
     DriftConfigError,
-    bound_check,
     detect_change,
     flag_outliers,
     shift_null_maxima,
@@ -41,12 +39,14 @@ def _series(rng, n=N_LOGS, level=1.004):
 
 def test_sigma_from_a_95_percent_interval():
     low, high = np.array([1.0, 0.99]), np.array([1.000392, 0.99196])
-    assert sigmas_from_interval(low, high) == pytest.approx([0.000392 / 3.919928, 0.00196 / 3.919928])
+    assert sigmas_from_interval(low, high) == pytest.approx(
+        [0.000392 / 3.919928, 0.00196 / 3.919928]
+    )
 
 
 def test_shift_statistic_is_the_drop_of_the_weighted_rss():
     rng = np.random.default_rng(1)
-    t, y, sigma = _series(rng, n=9)
+    _, y, sigma = _series(rng, n=9)
     y[5:] += 1e-3
     lr, size = shift_statistics(y, sigma, min_segment=2)
     w = 1 / sigma**2
@@ -92,20 +92,13 @@ def test_the_monte_carlo_calibration_is_seeded():
     assert not np.array_equal(first, shift_null_maxima(sigma, DriftConfig(seed=1)))
 
 
-def test_the_bound_is_the_difference_beyond_its_interval():
-    # 2.5e-3 apart, sigmas 1e-4 each: 2.5e-3 - 1.96 * 1.414e-4 = 2.2228e-3 > 2e-3.
-    check = bound_check(1.0, 1e-4, 1.0025, 1e-4, 0.002)
-    assert check.difference == pytest.approx(2.5e-3)
-    assert check.difference_sigma == pytest.approx(math.sqrt(2) * 1e-4)
-    assert check.excess == pytest.approx(2.5e-3 - Z95 * math.sqrt(2) * 1e-4)
-    assert check.beyond
-    assert bound_check(1.0025, 1e-4, 1.0, 1e-4, 0.002).beyond  # either direction
-    # 2.2e-3 apart: 2.2e-3 - 2.77e-4 = 1.92e-3, within the bound despite |d| > bound.
-    assert not bound_check(1.0, 1e-4, 1.0022, 1e-4, 0.002).beyond
-
-
 def test_settings_out_of_range_are_usage_errors():
-    for bad in ({"false_alarm": 0.0}, {"false_alarm": 0.6}, {"replicates": 10}, {"min_segment": 0}):
+    for bad in (
+        {"false_alarm": 0.0},
+        {"false_alarm": 0.6},
+        {"replicates": 10},
+        {"min_segment": 0},
+    ):
         with pytest.raises(DriftConfigError) as caught:
             DriftConfig(**bad)
         assert isinstance(caught.value, CalibError)

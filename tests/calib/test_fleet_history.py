@@ -6,13 +6,14 @@ Stores are built with sqlite3 after the fleet schema (tests/calib/drift_fixture.
 from __future__ import annotations
 
 import json
+import math
 import sqlite3
 
 import numpy as np
 import pytest
 
 from calib.drift import Z95
-from calib.fleet_drift import analyse, drift_document
+from calib.fleet_drift import analyse, bound_check, drift_document
 from calib.fleet_history import (
     StoreError,
     iso_date,
@@ -69,7 +70,7 @@ def test_method_auto_first_else_the_latest_written(tmp_path):
         assert robot_series(conn, "r2").method == "lsq"
         assert robot_series(conn, "r2", method="mrac").method == "mrac"
         assert robot_series(conn, "r2").methods == ("lsq", "mrac")
-        with pytest.raises(StoreError, match="no calibrations of method 'auto'.*lsq, mrac"):
+        with pytest.raises(StoreError, match=r"no calibrations of method 'auto'.*lsq, mrac"):
             robot_series(conn, "r2", method="auto")
         with pytest.raises(StoreError, match="no calibrations of robot 'r3'"):
             robot_series(conn, "r3")
@@ -168,6 +169,18 @@ def test_set_baseline_creates_the_baselines_table_when_missing(tmp_path):
 
 
 # --- analyse: the series from the baseline on --------------------------------------------
+
+
+def test_the_bound_is_the_difference_beyond_its_interval():
+    # 2.5e-3 apart, sigmas 1e-4 each: 2.5e-3 - 1.96 * 1.414e-4 = 2.2228e-3 > 2e-3.
+    check = bound_check(1.0, 1e-4, 1.0025, 1e-4, 0.002)
+    assert check.difference == pytest.approx(2.5e-3)
+    assert check.difference_sigma == pytest.approx(math.sqrt(2) * 1e-4)
+    assert check.excess == pytest.approx(2.5e-3 - Z95 * math.sqrt(2) * 1e-4)
+    assert check.beyond
+    assert bound_check(1.0025, 1e-4, 1.0, 1e-4, 0.002).beyond  # either direction
+    # 2.2e-3 apart: 2.2e-3 - 2.77e-4 = 1.92e-3, within the bound despite |d| > bound.
+    assert not bound_check(1.0, 1e-4, 1.0022, 1e-4, 0.002).beyond
 
 
 def _analysed(tmp_path, rows, robot_id="r1", bound=0.002, baseline=None):
