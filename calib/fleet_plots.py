@@ -55,8 +55,9 @@ def plot_history(ax: Axes, drift: RobotDrift, bound: float) -> list[Artist]:
 
     Drawn: the converged calibrations analysed (points with error bars), those removed as
     outliers (red crosses), converged calibrations before a set baseline (grey), calibrations
-    that did not converge, were refused or failed (hollow triangles at their ratio when they
-    have one, else triangles along the bottom edge), the baseline (line) with the band
+    that did not converge or were refused (hollow triangles at their ratio, at the top or
+    bottom edge when it is off the scale of the converged ones), failed logs (triangles
+    along the bottom edge), the baseline (line) with the band
     baseline +- ``bound`` shaded, and the detected change: a level shift as a dashed vertical
     line at its first log with the two levels, a trend as its fitted line.
 
@@ -75,14 +76,16 @@ def plot_history(ax: Axes, drift: RobotDrift, bound: float) -> list[Artist]:
     artists += _errorbars(ax, earlier, "before the baseline", "o", color="0.6")
     artists += _errorbars(ax, used, "converged (95 % interval)", "o", color="C0")
     artists += _errorbars(ax, list(drift.outliers), "outlier (not used)", "x", color="C3")
+    low, high = _scale(drift, bound)
     with_ratio = [r for r in others if math.isfinite(r.ratio)]
     if with_ratio:
         artists += ax.plot(
             _dates(with_ratio),
-            [r.ratio for r in with_ratio],
+            np.clip([r.ratio for r in with_ratio], low, high),
             "v",
             markerfacecolor="none",
             color="C1",
+            clip_on=False,
             label="not converged / refused",
         )
     without = [r for r in others if not math.isfinite(r.ratio)]
@@ -109,10 +112,23 @@ def plot_history(ax: Axes, drift: RobotDrift, bound: float) -> list[Artist]:
             )
         )
     artists += _change(ax, drift, used)
+    if math.isfinite(low):
+        ax.set_ylim(low, high)
     ax.set_xlabel("log date (UTC)")
     ax.set_ylabel("wheel diameter ratio $d_R/d_L$")
     ax.grid(visible=True, alpha=0.3)
     return artists
+
+
+def _scale(drift: RobotDrift, bound: float) -> tuple[float, float]:
+    """The ratio axis: the converged rows' intervals and the band, 5 % margins (NaN: none)."""
+    ends = [v for r in drift.series.usable for v in (r.ratio_low, r.ratio_high)]
+    if drift.baseline is not None:
+        ends += [drift.baseline.ratio - bound, drift.baseline.ratio + bound]
+    if not ends:
+        return math.nan, math.nan
+    margin = 0.05 * (max(ends) - min(ends))
+    return min(ends) - margin, max(ends) + margin
 
 
 def _change(ax: Axes, drift: RobotDrift, used: list[StoreRow]) -> list[Artist]:
