@@ -122,7 +122,8 @@ def _print_table(drifts: list[RobotDrift], bound: float, false_alarm: float) -> 
     beyond = [d.series.robot_id for d in drifts if d.beyond]
     changed = [d for d in drifts if d.change.kind != "none"]
     typer.echo(
-        f"{len(drifts)} robots; {len(beyond)} beyond the bound {bound:g}"
+        f"{len(drifts)} robot{'' if len(drifts) == 1 else 's'}; "
+        f"{len(beyond)} beyond the bound {bound:g}"
         + (f" ({', '.join(beyond)})" if beyond else "")
         + f"; {len(changed)} with a change (false-alarm rate {false_alarm:g} per robot)"
     )
