@@ -1,4 +1,4 @@
-"""Change detection on a robot's ratio series, and its drift bound: pure statistics.
+"""Change detection on a robot's ratio series: pure statistics over numpy arrays.
 
 A robot's series is its converged calibrations in date order: ratios ``y_i`` (``d_R/d_L``,
 dimensionless) with standard deviations ``sigma_i`` taken from each 95 % interval,

@@ -191,3 +191,12 @@ def test_a_method_filter_skips_robots_without_it(tmp_path):
     assert [d["robot_id"] for d in lines[:-1]] == ["b"]
     assert lines[0]["method"] == "lsq"
     assert result.exit_code == ExitCode.DRIFT
+
+
+@pytest.mark.parametrize("command", ["drift", "history"])
+def test_h_is_help(command):
+    result = runner.invoke(app, [command, "-h"])
+    assert result.exit_code == ExitCode.OK
+    assert f"Usage: calib {command}" in result.stdout
+    for option in ("--db", "--bound", "--json", "--false-alarm", "--method", "--quiet"):
+        assert option in result.stdout
