@@ -258,3 +258,24 @@ def test_a_robot_without_a_converged_row(tmp_path):
     doc = drift_document(d)
     assert doc["beyond_bound"] is False
     assert doc["excess"] is None
+
+
+def test_a_batch_writing_meanwhile_is_read_as_committed(tmp_path):
+    # The writer holds an open transaction with a new row (WAL journal): readers see the
+    # committed rows only, and are not blocked.
+    db = make_store(tmp_path / "calib.db", _steady("r1", n=4))
+    writer = sqlite3.connect(db, isolation_level=None)
+    try:
+        writer.execute("BEGIN IMMEDIATE")
+        new = row("r1", 100, 1.01)
+        writer.execute(
+            f"INSERT INTO results ({', '.join(new)}) VALUES ({', '.join('?' for _ in new)})",
+            tuple(new.values()),
+        )
+        with open_store(db) as conn:
+            assert len(robot_series(conn, "r1").rows) == 4
+        writer.execute("COMMIT")
+        with open_store(db) as conn:
+            assert len(robot_series(conn, "r1").rows) == 5
+    finally:
+        writer.close()
