@@ -7,6 +7,7 @@ import os
 import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -234,7 +235,12 @@ def run_log_from_sim(result: SimResult, source: str | None = None) -> RunLog:
 
 
 def write_simulated_log(
-    report: SimulationReport, output: Path, robot: Robot | None = None, fmt: str = "csv"
+    report: SimulationReport,
+    output: Path,
+    robot: Robot | None = None,
+    fmt: str = "csv",
+    *,
+    start_ns: int = 0,
 ) -> tuple[Path, Path | None]:
     """Write the scenario's main run as a log, and its robot file beside it.
 
@@ -245,6 +251,8 @@ def write_simulated_log(
             When None, ``<stem>.robot.yaml`` is written beside the log with the nominal
             parameters used.
         fmt: ``csv``, ``mcap``, ``ros1``, ``ros2-sqlite`` or ``ros2-mcap``.
+        start_ns: Stamp of the first sample, ns since the epoch (UTC); every stamp of the
+            log is shifted by it (``calib simulate --start``; 0: the simulation's clock).
 
     Returns:
         The log path and the robot file path (None when not written).
@@ -258,7 +266,7 @@ def write_simulated_log(
     robot_path = None if robot is not None else output.with_name(f"{output.stem}.robot.yaml")
     log_existed = os.path.lexists(output)
     with output_folder(output.parent, output):
-        write_log(output, run_log_from_sim(main, str(output)), description, fmt)
+        write_log(output, _dated(run_log_from_sim(main, str(output)), start_ns), description, fmt)
         if robot_path is None:
             return output, None
         header = (
@@ -273,6 +281,25 @@ def write_simulated_log(
                 _remove(output)
             raise
     return output, robot_path
+
+
+def _dated(run: RunLog, start_ns: int) -> RunLog:
+    """``run`` with every stamp shifted by ``start_ns`` (ns); unchanged for 0."""
+    if start_ns == 0:
+        return run
+
+    def shift(channel: Any) -> Any:
+        return None if channel is None else replace(channel, time_ns=channel.time_ns + start_ns)
+
+    return replace(
+        run,
+        time_ns=run.time_ns + start_ns,
+        sonar_front=shift(run.sonar_front),
+        sonar_rear=shift(run.sonar_rear),
+        scan=shift(run.scan),
+        imu=shift(run.imu),
+        reference=shift(run.reference),
+    )
 
 
 def _remove(path: Path) -> None:

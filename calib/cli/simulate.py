@@ -10,6 +10,7 @@ from typing import Annotated
 import typer
 
 from calib.cli.common import Quiet, Verbose, echo_json, reported_errors, save_figure, timed
+from calib.fleet_dates import StartTimeError, parse_start
 from calib.simulation import SimulationReport, simulate_scenario, write_simulated_log
 from formats.robot import load_robot
 from replay.scenarios import Scenario
@@ -128,6 +129,14 @@ def simulate(
             help="Add an external pose reference at 20 Hz (noise 5 mm on x and y, 5 mrad on yaw).",
         ),
     ] = False,
+    start: Annotated[
+        str | None,
+        typer.Option(
+            metavar="ISO-TIME",
+            help="Stamp the log written with -o from this UTC time on (ISO 8601, for example "
+            "2026-03-01T08:30:00Z; no zone: UTC); default: the simulation's clock, from 0.",
+        ),
+    ] = None,
     as_json: Annotated[
         bool,
         typer.Option(
@@ -152,6 +161,10 @@ def simulate(
         raise typer.BadParameter(
             "paper-fig13 has no laser, IMU or pose sensors", param_hint="--laser, --imu, --pose"
         )
+    try:
+        start_ns = parse_start(start) if start is not None else 0
+    except StartTimeError as err:
+        raise typer.BadParameter(str(err), param_hint="--start") from err
     with reported_errors(), timed(verbose, f"simulation of {scenario.value}"):
         description = load_robot(robot) if robot is not None else None
         report = simulate_scenario(
@@ -173,7 +186,7 @@ def simulate(
 
             save_figure(scenario_figure(report), plot)
         written = (
-            write_simulated_log(report, output, description, fmt.value)
+            write_simulated_log(report, output, description, fmt.value, start_ns=start_ns)
             if output is not None
             else None
         )
