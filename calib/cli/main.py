@@ -9,6 +9,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
+from calib.cli import batch as batch_cmd
 from calib.cli import compare as compare_cmd
 from calib.cli import estimate as estimate_cmd
 from calib.cli import export as export_cmd
@@ -98,6 +99,7 @@ def _root(
     del show_version
 
 
+app.command("batch")(batch_cmd.batch)
 app.command("compare")(compare_cmd.compare)
 app.command("estimate")(estimate_cmd.estimate)
 app.command("export")(export_cmd.export)
