@@ -20,6 +20,9 @@ from calib.checks import ImplausibleLogError
 from calib.errors import EXPECTED_ERRORS, NotConvergedError
 from calib.fleet_dates import log_date
 from calib.fleet_logs import FleetLog
+from calib.job import EstimateJob, run_estimate
+from calib.methods import MethodUnsupportedError
+from calib.robot_config import RobotOptions
 
 __all__ = ["BATCH_METHODS", "TASK_COLUMNS", "calibrate_log", "task_payload"]
 
@@ -79,9 +82,6 @@ def _no_estimate(verdict: str, reason: str) -> dict[str, Any]:
 
 def _estimate(task: Mapping[str, Any]) -> dict[str, Any]:
     """The estimate's columns; raises what the estimate raises."""
-    from calib.job import EstimateJob, run_estimate  # noqa: PLC0415 - workers import it once
-    from calib.robot_config import RobotOptions  # noqa: PLC0415
-
     robot_file = task.get("robot_file")
     outcome = run_estimate(
         EstimateJob(
@@ -118,7 +118,8 @@ def calibrate_log(task: Mapping[str, Any]) -> dict[str, Any]:
         The log's date (``start_ns``, ns since the epoch, and ``date_source``, see
         :mod:`calib.fleet_dates`), the chosen estimate's gains, ratio and its 95 % interval
         (None when there is none), ``sigma_over_crlb`` (None when unknown), the ``verdict``
-        (``converged``, ``not_converged``, ``refused`` by a plausibility check, ``failed``)
+        (``converged``, ``not_converged``, ``refused`` by a plausibility check or by the
+        method, ``failed``)
         with its one-line ``reason`` (empty when converged), the tool version and the task's
         wall time ``duration_s`` (s).
     """
@@ -128,7 +129,7 @@ def calibrate_log(task: Mapping[str, Any]) -> dict[str, Any]:
     start_ns, date_source = log_date(Path(task["log"]))
     try:
         fields = _estimate(task)
-    except ImplausibleLogError as err:
+    except (ImplausibleLogError, MethodUnsupportedError) as err:
         fields = _no_estimate("refused", _line(err))
     except NotConvergedError as err:
         fields = _no_estimate("not_converged", _line(err))
