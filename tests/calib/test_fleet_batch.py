@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import sqlite3
 from contextlib import closing
@@ -495,3 +496,30 @@ def test_cli_batch_store_and_fleet_file_errors_exit_3(small_set, tmp_path):
     assert result.exit_code == ExitCode.INVALID_INPUT, result.output
     assert "one key 'robots'" in result.output
     assert not (tmp_path / "x.db").exists()
+
+
+@pytest.mark.slow
+def test_a_running_dask_scheduler_gives_the_pool_rows(small_set, tmp_path):
+    from dask.distributed import LocalCluster
+
+    logs = assign_robots(discover_logs(small_set, "r[12]/*.csv"))
+    pool = run_batch(logs, tmp_path / "pool.db", BatchOptions(workers=1))
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        remote = run_batch(logs, tmp_path / "dask.db", BatchOptions(dask=address))
+    assert (remote.executor, remote.computed) == (address, pool.computed)
+    assert dict(remote.verdicts) == dict(pool.verdicts)
+
+    pooled, remote_rows = _rows(tmp_path / "pool.db"), _rows(tmp_path / "dask.db")
+    assert len(pooled) == len(remote_rows) == 5
+    for a, b in zip(pooled, remote_rows, strict=True):
+        for column in COLUMNS:
+            if column in ("duration_s", "finished_ns"):
+                continue
+            if isinstance(a[column], float):
+                assert math.isclose(a[column], b[column], rel_tol=0.0, abs_tol=1e-12), column
+            else:
+                assert a[column] == b[column], column
