@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import threading
 import time
 from collections import Counter
@@ -163,7 +164,12 @@ def default_store(logs: Sequence[Path]) -> Path:
 
 
 def _watch_parent(parent: int) -> None:
-    """Pool worker initialiser: exit as soon as the coordinator is gone (even SIGKILLed)."""
+    """Pool worker initialiser: exit as soon as the coordinator is gone (even SIGKILLed).
+
+    Ctrl-C reaches the whole process group: the workers ignore it, the coordinator stops
+    the batch and terminates them (no worker traceback).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:
         while os.getppid() == parent:

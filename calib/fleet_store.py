@@ -104,7 +104,9 @@ TIMING_COLUMNS: tuple[str, ...] = ("duration_s", "finished_ns")
 
 VERDICTS: tuple[str, ...] = ("converged", "not_converged", "refused", "failed")
 """``verdict`` values: converged; the estimate's verdict said not converged (or too little
-data); refused by a plausibility check; failed (unreadable or invalid log, an error)."""
+data); refused by a plausibility check (:mod:`calib.checks`) or by the method (``mrac`` on a
+log without sonars); failed (an unreadable or invalid log or robot file, or a bug: its
+reason then starts with ``internal error:``)."""
 
 _INTEGER = frozenset({"start_ns", "finished_ns"})
 _REAL = frozenset(
