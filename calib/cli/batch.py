@@ -15,13 +15,12 @@ import typer
 
 from calib.cli.common import Quiet, echo_json, reported_errors
 from calib.errors import ExitCode
-from replay.mrac import AdaptationLaw
 
 if TYPE_CHECKING:
     from calib.fleet_logs import FleetLog
     from calib.fleet_run import BatchSummary
 
-__all__ = ["BatchMethod", "batch"]
+__all__ = ["BatchLaw", "BatchMethod", "batch"]
 
 INTERRUPTED = 128
 """An interrupted batch exits 128 + the signal's number (130 for SIGINT, 143 for SIGTERM)."""
@@ -33,6 +32,16 @@ class BatchMethod(StrEnum):
     AUTO = "auto"
     MRAC = "mrac"
     LSQ = "lsq"
+
+
+class BatchLaw(StrEnum):
+    """Adaptation laws of ``calib batch`` (:class:`replay.mrac.AdaptationLaw`'s values).
+
+    Spelled out so that the command's module does not import the estimator at start-up.
+    """
+
+    INTEGRAL = "integral"
+    PI = "pi"
 
 
 class _Interrupted(Exception):  # noqa: N818 - a signal turned into an exception
@@ -131,6 +140,7 @@ def batch(
     logs: Annotated[
         list[Path] | None,
         typer.Argument(
+            metavar="LOGS",
             help="Logs (CSV, MCAP, ROS 1 bag, ROS 2 bag folder); each is calibrated alone.",
             show_default=False,
         ),
@@ -199,13 +209,16 @@ def batch(
         typer.Option(help="auto (mrac for a sonar wall run, else lsq), mrac or lsq."),
     ] = BatchMethod.AUTO,
     adaptation: Annotated[
-        AdaptationLaw | None, typer.Option(help="Adaptation law (default: the robot file's).")
+        BatchLaw | None, typer.Option(help="Adaptation law (default: the robot file's).")
     ] = None,
     gamma: Annotated[
         float | None, typer.Option(help="Integral adaptation gain, 1/rad^2 (> 0).")
     ] = None,
     retry_failed: Annotated[
-        bool, typer.Option(help="Calibrate again the logs whose stored row is 'failed'.")
+        bool,
+        typer.Option(
+            "--retry-failed", help="Calibrate again the logs whose stored row is 'failed'."
+        ),
     ] = False,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print one JSON summary instead of text.")

@@ -523,3 +523,21 @@ def test_a_running_dask_scheduler_gives_the_pool_rows(small_set, tmp_path):
                 assert math.isclose(a[column], b[column], rel_tol=0.0, abs_tol=1e-12), column
             else:
                 assert a[column] == b[column], column
+
+
+def test_batch_laws_are_the_estimators():
+    from calib.cli.batch import BatchLaw, BatchMethod
+    from calib.fleet_tasks import BATCH_METHODS
+    from replay.mrac import AdaptationLaw
+
+    assert [law.value for law in BatchLaw] == [law.value for law in AdaptationLaw]
+    assert tuple(m.value for m in BatchMethod) == BATCH_METHODS
+
+
+def test_a_fleet_glob_into_a_bag_folder_names_the_bag_once(tmp_path):
+    bag = _simulate(tmp_path / "z" / "bag1", "--distance", "1", "--format", "ros2-sqlite")
+    assert {p.name for p in bag.iterdir()} == {"metadata.yaml", "bag1.db3"}
+    (tmp_path / "fleet.yaml").write_text("robots:\n  R9:\n    logs: z/**/*\n")
+    (entry,) = assign_robots([], load_fleet(tmp_path / "fleet.yaml"))
+    assert (entry.path, entry.robot_id) == (bag.resolve(), "R9")
+    assert entry.robot_file == (tmp_path / "z" / "bag1.robot.yaml").resolve()
