@@ -9,6 +9,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
+from calib.cli import batch as batch_cmd
 from calib.cli import compare as compare_cmd
 from calib.cli import drift as drift_cmd
 from calib.cli import estimate as estimate_cmd
@@ -100,6 +101,7 @@ def _root(
     del show_version
 
 
+app.command("batch")(batch_cmd.batch)
 app.command("compare")(compare_cmd.compare)
 app.command("drift")(drift_cmd.drift)
 app.command("estimate")(estimate_cmd.estimate)
