@@ -37,6 +37,8 @@ _PREFIX = struct.Struct("<BQ")
 _FOOTER_BYTES = 9 + 20
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
+_MESSAGE_START = struct.Struct("<BQHIQ")  # opcode, length, channel id, sequence, log time
+_DATA_AT = 9 + _MESSAGE_HEAD.size  # a message record's data, from the record's start
 _MAX_NS = (1 << 63) - 1  # times are int64 nanoseconds at I/O (up to the year 2262)
 
 
@@ -321,7 +323,7 @@ class McapFile:
     # -- chunks and messages -------------------------------------------------------------
 
     def _chunk(
-        self, offset: int, content: bytes, register: bool
+        self, offset: int, content: bytes | memoryview, register: bool
     ) -> tuple[bytes, list[_Item]] | None:
         """Decompressed records and message positions of a chunk; None when damaged."""
         where = self._where(offset, "chunk")
@@ -349,36 +351,67 @@ class McapFile:
     def _inner(self, data: bytes, register: bool) -> list[_Item]:
         """Message positions in decompressed chunk records (schemas/channels registered).
 
+        A well-formed message record is read by one ``unpack_from`` (the hot loop); any
+        other record, or a message record :meth:`_record` would refuse, goes through
+        :meth:`_record`, which gives every error.
+
         Raises:
             ChunkDamage: A record does not fit in the chunk.
         """
         items: list[_Item] = []
+        append = items.append
+        unpack = _MESSAGE_START.unpack_from
         pos, n = 0, len(data)
+        last = n - _MESSAGE_START.size  # a message record's fixed fields fit from here down
         view = memoryview(data)
         while pos < n:
-            if pos + 9 > n:
-                raise ChunkDamage(f"a record header at chunk byte {pos} is cut")
-            opcode, length = _PREFIX.unpack_from(data, pos)
-            start, end = pos + 9, pos + 9 + length
-            if end > n:
-                raise ChunkDamage(f"a record at chunk byte {pos} runs past the chunk")
-            if opcode == _MESSAGE:
-                if length < _MESSAGE_HEAD.size:
-                    raise ChunkDamage(f"a message at chunk byte {pos} is too short")
-                cid, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, start)
-                if log_time > _MAX_NS:
-                    raise ChunkDamage(
-                        f"a message at chunk byte {pos} has log time {log_time} ns, beyond the "
-                        "int64 range"
-                    )
-                items.append((cid, log_time, start + _MESSAGE_HEAD.size, end))
-            elif register and opcode in {_SCHEMA, _CHANNEL}:
-                try:
-                    self._register(opcode, view[start:end])
-                except _Short as err:
-                    raise ChunkDamage(f"malformed record at chunk byte {pos} ({err})") from err
-            pos = end
+            if pos <= last:
+                opcode, length, cid, _, log_time = unpack(data, pos)
+                end = pos + 9 + length
+                if (
+                    opcode == _MESSAGE
+                    and length >= _MESSAGE_HEAD.size
+                    and end <= n
+                    and log_time <= _MAX_NS
+                ):
+                    append((cid, log_time, pos + _DATA_AT, end))
+                    pos = end
+                    continue
+            pos = self._record(data, view, pos, items, register)
         return items
+
+    def _record(
+        self, data: bytes, view: memoryview, pos: int, items: list[_Item], register: bool
+    ) -> int:
+        """Read the chunk record at ``pos`` (message positions into ``items``); its end.
+
+        Raises:
+            ChunkDamage: The record does not fit in the chunk or is malformed.
+        """
+        n = len(data)
+        if pos + 9 > n:
+            raise ChunkDamage(f"a record header at chunk byte {pos} is cut")
+        opcode, length = _PREFIX.unpack_from(data, pos)
+        start: int = pos + 9
+        end: int = start + length
+        if end > n:
+            raise ChunkDamage(f"a record at chunk byte {pos} runs past the chunk")
+        if opcode == _MESSAGE:
+            if length < _MESSAGE_HEAD.size:
+                raise ChunkDamage(f"a message at chunk byte {pos} is too short")
+            cid, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, start)
+            if log_time > _MAX_NS:
+                raise ChunkDamage(
+                    f"a message at chunk byte {pos} has log time {log_time} ns, beyond the "
+                    "int64 range"
+                )
+            items.append((cid, log_time, start + _MESSAGE_HEAD.size, end))
+        elif register and opcode in {_SCHEMA, _CHANNEL}:
+            try:
+                self._register(opcode, view[start:end])
+            except _Short as err:
+                raise ChunkDamage(f"malformed record at chunk byte {pos} ({err})") from err
+        return end
 
     def messages(self, wanted: Collection[int]) -> Iterator[tuple[int, int, bytes]]:
         """``(channel id, log time ns, data)`` of the wanted channels, in file order.
@@ -398,7 +431,7 @@ class McapFile:
                 cid, _, log_time, _ = _MESSAGE_HEAD.unpack_from(raw, 9)
                 yield cid, log_time, raw[9 + _MESSAGE_HEAD.size :]
                 continue
-            found = self._chunk(block.offset, raw[9:], register=False)
+            found = self._chunk(block.offset, memoryview(raw)[9:], register=False)
             if found is None:
                 continue
             data, items = found

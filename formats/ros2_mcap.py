@@ -125,8 +125,16 @@ class McapBag:
         require_cdr(self.path, chosen)
         by_name = {c.topic: c for c in self.connections}
         names = {c.topic for c in chosen}
-        streams = [self._stream(i, log, names) for i, (log, _) in enumerate(self._files)]
         inflate = self._inflate
+        if len(self._files) == 1:  # one file: its own order, no merge
+            log = self._files[0][0]
+            by_id = {cid: by_name[c.topic] for cid, c in log.channels.items() if c.topic in names}
+            if not by_id:
+                return
+            for cid, stamp, data in log.messages(by_id.keys()):
+                yield by_id[cid], stamp, data if inflate is None else inflate(data)
+            return
+        streams = [self._stream(i, log, names) for i, (log, _) in enumerate(self._files)]
         for stamp, _, _, topic, data in heapq.merge(*streams):
             yield by_name[topic], stamp, data if inflate is None else inflate(data)
 

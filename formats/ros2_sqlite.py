@@ -21,6 +21,7 @@
 from __future__ import annotations
 
 import heapq
+import itertools
 import shutil
 import sqlite3
 import tempfile
@@ -29,6 +30,7 @@ from collections.abc import Callable, Collection, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 from urllib.parse import quote
 
 import numpy as np
@@ -73,6 +75,9 @@ def _connect(db: Path, query: str) -> sqlite3.Connection:
     """Open ``db`` through a URI whose path is percent-quoted (``%``, ``#``, ``?`` stay text)."""
     return sqlite3.connect(f"file:{quote(str(db.absolute()))}?{query}", uri=True)
 
+
+_FETCH_ROWS = 4096
+"""Rows fetched from sqlite at a time."""
 
 _Row = tuple[int, int, int, str, bytes]
 """(timestamp ns, file index, row id, topic, data): ordered by time, then file and row."""
@@ -239,11 +244,27 @@ class _Storage:
 
     def rows(self, names: Collection[str]) -> Iterator[_Row]:
         """Messages of the topics ``names``, in time order."""
+        for block in self.blocks(names):
+            for stamp, rowid, tid, data in block:
+                yield stamp, self.index, rowid, self.topics[tid][0], data
+
+    def blocks(self, names: Collection[str]) -> Iterator[list[tuple[int, int, int, bytes]]]:
+        """Messages of the topics ``names`` in time order, in blocks of rows.
+
+        Each row is ``(timestamp ns, row id, topic id, data)``; one query reads them all
+        (only those topics' rows, in ``(timestamp, rowid)`` order), fetched
+        :data:`_FETCH_ROWS` at a time.
+
+        Raises:
+            LogFormatError: A row without a data blob, or a failed read.
+        """
         ids = [tid for tid, (name, _, _) in self.topics.items() if name in names]
         if not ids:
             return
         if self.recovered is not None:
-            yield from self._recovered_rows(self.recovered, ids)
+            rows = self._recovered_rows(self.recovered, ids)
+            while block := list(itertools.islice(rows, _FETCH_ROWS)):
+                yield block
             return
         marks = ", ".join("?" * len(ids))
         query = (
@@ -251,22 +272,29 @@ class _Storage:
             f"WHERE topic_id IN ({marks}) ORDER BY timestamp, rowid"
         )
         try:
-            for stamp, rowid, tid, data in self.connection.execute(query, ids):
-                if not isinstance(data, bytes):
-                    raise LogFormatError(f"{self.db}: message row {rowid} has no data blob")
-                yield int(stamp), self.index, int(rowid), self.topics[tid][0], data
+            cursor = self.connection.execute(query, ids)
+            while block := cursor.fetchmany(_FETCH_ROWS):
+                if not all(r[0].__class__ is int and r[3].__class__ is bytes for r in block):
+                    block = [self._checked(row) for row in block]
+                yield block
         except sqlite3.DatabaseError as err:
             raise LogFormatError(
                 f"{self.db}: damaged sqlite database, reading its messages failed ({err})"
             ) from err
 
-    def _recovered_rows(self, scan: LeafScan, ids: list[int]) -> Iterator[_Row]:
+    def _checked(self, row: tuple[Any, int, int, Any]) -> tuple[int, int, int, bytes]:
+        """A row whose data is not a blob (refused) or whose timestamp is not an integer."""
+        stamp, rowid, tid, data = row
+        if not isinstance(data, bytes):
+            raise LogFormatError(f"{self.db}: message row {rowid} has no data blob")
+        return int(stamp), rowid, tid, data
+
+    def _recovered_rows(
+        self, scan: LeafScan, ids: list[int]
+    ) -> Iterator[tuple[int, int, int, bytes]]:
         try:
             with self.db.open("rb") as stream:
-                for stamp, rowid, tid, data in read_rows(
-                    stream, self.db.stat().st_size, scan, ids
-                ):
-                    yield stamp, self.index, rowid, self.topics[tid][0], data
+                yield from read_rows(stream, self.db.stat().st_size, scan, ids)
         except (OSError, ValueError) as err:
             raise LogFormatError(
                 f"{self.db}: damaged sqlite database, a recovered row cannot be read again "
@@ -328,9 +356,17 @@ class SqliteBag:
         require_cdr(self.path, chosen)
         by_name = {c.topic: c for c in self.connections}
         names = {c.topic for c in chosen}
+        inflate = self._inflate
+        if len(self._storages) == 1:  # one file: its rows in order, no merge
+            storage = self._storages[0]
+            by_id = {tid: by_name[name] for tid, (name, _, _) in storage.topics.items()}
+            for block in storage.blocks(names):
+                for stamp, _, tid, data in block:
+                    yield by_id[tid], stamp, data if inflate is None else inflate(data)
+            return
         streams = [storage.rows(names) for storage in self._storages]
         for stamp, _, _, topic, data in heapq.merge(*streams):
-            yield by_name[topic], stamp, data if self._inflate is None else self._inflate(data)
+            yield by_name[topic], stamp, data if inflate is None else inflate(data)
 
 
 @contextmanager

@@ -11,10 +11,15 @@ import pytest
 
 from formats.errors import DamagedLogWarning, LogFormatError
 from formats.inspect import inspect_log
-from formats.limits import DEFAULT_LIMITS, Damage
+from formats.limits import DEFAULT_LIMITS, ChunkDamage, Damage
 from formats.mcap_log import read_mcap
 from formats.mcap_scan import McapFile
-from tests.formats.hostile import mcap_chunks, write_chunked_mcap
+from tests.formats.hostile import (
+    mcap_bytes,
+    mcap_chunks,
+    mcap_record,
+    write_chunked_mcap,
+)
 from tests.realbags import realbag
 
 FOOTER = 9 + 20 + 8  # footer record and trailing magic
@@ -243,3 +248,98 @@ def test_a_chunk_whose_opcode_is_flipped_is_dropped_with_a_warning_naming_it(tmp
     assert dict(run.metadata.messages) == {t: n - lost.get(t, 0) for t, n in full.items()}
     with pytest.raises(LogFormatError):
         read_mcap(damaged, strict=True)
+
+
+# -- the fast chunk loop -----------------------------------------------------------------
+
+
+def _record_by_record(log, data, register=False):
+    """The chunk's message positions read by ``_record`` alone (the reference), or the error."""
+    items: list = []
+    view = memoryview(data)
+    pos = 0
+    try:
+        while pos < len(data):
+            pos = log._record(data, view, pos, items, register)
+    except ChunkDamage as err:
+        return str(err)
+    return items
+
+
+def _fast(log, data, register=False):
+    try:
+        return log._inner(data, register)
+    except ChunkDamage as err:
+        return str(err)
+
+
+def _decompressed_chunks(path):
+    stream = path.open("rb")
+    log = McapFile(path, stream, DEFAULT_LIMITS, Damage(path, strict=False))
+    out = []
+    for block in log.blocks:
+        raw = log._read_at(block.offset, block.length)
+        found = log._chunk(block.offset, raw[9:], register=False)
+        assert found is not None
+        out.append(found[0])
+    return log, out, stream
+
+
+@pytest.mark.parametrize("compression", ["NONE", "ZSTD", "LZ4"])
+def test_fast_chunk_loop_equals_the_record_by_record_parse(tmp_path, ros2_store, compression):
+    paths = [
+        write_chunked_mcap(tmp_path / "small.mcap", ros2_store, compression),
+        *sorted(realbag("rosbag2-mcap-reindex_test_bags-multiple_files").glob("*.mcap")),
+        *sorted(realbag("rosbag2-mcap-talker").glob("*.mcap")),
+    ]
+    rng = np.random.default_rng(7)
+    for path in paths:
+        log, chunks, stream = _decompressed_chunks(path)
+        with stream:
+            for data in chunks:
+                for register in (False, True):
+                    expected = _record_by_record(log, data, register)
+                    assert not isinstance(expected, str)
+                    assert _fast(log, data, register) == expected
+                for _ in range(6):  # lying lengths, opcodes, times; records cut short
+                    damaged = bytearray(data)
+                    for pos in rng.integers(0, len(data), size=int(rng.integers(1, 4))):
+                        damaged[pos] ^= 1 << int(rng.integers(8))
+                    damaged = bytes(damaged[: int(rng.integers(len(data) // 2, len(data) + 1))])
+                    assert _fast(log, damaged) == _record_by_record(log, damaged)
+
+
+def test_hand_built_records_give_the_same_errors_as_the_record_by_record_parse(tmp_path):
+    path = tmp_path / "x.mcap"
+    path.write_bytes(mcap_bytes())
+    with path.open("rb") as stream, pytest.warns(DamagedLogWarning, match="without a footer"):
+        log = McapFile(path, stream, DEFAULT_LIMITS, Damage(path, strict=False))
+    message = struct.pack("<HIQQ", 1, 0, 5, 5) + b"data"
+    good = mcap_record(0x05, message)
+    cases = {
+        "a length that runs past the chunk": good + struct.pack("<BQ", 0x05, 1 << 40) + message,
+        "a message too short": good + mcap_record(0x05, b"\x01\x00"),
+        "a time beyond int64": good + mcap_record(0x05, struct.pack("<HIQQ", 1, 0, 1 << 63, 0)),
+        "a header cut": good + b"\x05\x00\x00",
+        "a cut just short of a message's fixed fields": good + good[:20],
+    }
+    for what, data in cases.items():
+        expected = _record_by_record(log, data)
+        assert isinstance(expected, str), what
+        assert _fast(log, data) == expected, what
+
+
+@pytest.mark.parametrize("compression", ["NONE", "ZSTD"])
+def test_messages_come_in_file_order_like_the_mcap_library(tmp_path, ros2_store, compression):
+    from mcap.reader import make_reader
+
+    path = write_chunked_mcap(tmp_path / "run.mcap", ros2_store, compression)
+    with path.open("rb") as stream:
+        expected = [
+            (channel.topic, message.log_time, message.data)
+            for _, channel, message in make_reader(stream).iter_messages(log_time_order=False)
+        ]
+        log = McapFile(path, stream, DEFAULT_LIMITS, Damage(path, strict=False))
+        got = [(log.channels[c].topic, t, d) for c, t, d in log.messages(set(log.channels))]
+    assert got == expected
+    assert all(type(d) is bytes for _, _, d in got)
