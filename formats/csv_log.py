@@ -179,7 +179,19 @@ def _check_layout(raw: bytes, path: Path, *, strict: bool) -> bytes:
 
 
 _PLAIN = b"0123456789+-.eEinf,\n"  # a clean log's body holds nothing else (no quotes, spaces)
-_EXTRA = "__extra__"  # a column after the last named one, which a clean log leaves empty
+_NEVER_EMPTY = frozenset(CSV_COLUMNS) - set(SONAR)  # a clean log has a number in each
+
+
+def _cells_fit(raw: bytes, cells: int, *, may_be_empty: bool) -> bool:
+    """Whether no line of ``raw`` (no quotes in it) holds more than ``cells`` cells.
+
+    When the last column never has an empty cell in a clean log, a row with fewer cells
+    leaves it empty and is refused later, so every line holding exactly ``cells - 1``
+    commas follows from the total count; otherwise each line is counted.
+    """
+    if not may_be_empty:
+        return raw.count(b",") == (cells - 1) * raw.count(b"\n")
+    return max(line.count(b",") for line in raw.split(b"\n")) < cells
 
 
 def _fast_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLog | None:
@@ -206,22 +218,24 @@ def _fast_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLo
         return None
     if "" in names or len(set(names)) != len(names) or not set(REQUIRED) <= set(names):
         return None
+    if not _cells_fit(raw, len(names), may_be_empty=names[-1] not in _NEVER_EMPTY):
+        return None
     known = [n for n in names if n in CSV_COLUMNS]
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("error", pd.errors.ParserWarning)  # a row longer than +1
+            warnings.simplefilter("error", pd.errors.ParserWarning)
             frame = pd.read_csv(
                 io.BytesIO(raw),
                 header=None,
                 skiprows=1,
-                names=[*names, _EXTRA],
+                names=names,
                 dtype=np.float64,
                 index_col=False,
                 skip_blank_lines=False,
             )
     except (ValueError, pd.errors.ParserError, pd.errors.ParserWarning):
         return None
-    if len(frame) == 0 or frame[_EXTRA].notna().any():
+    if len(frame) == 0:
         return None
     values = {n: frame[n].to_numpy(dtype=np.float64) for n in known}
     return _checked_run(values, path, robot, sha256, [n for n in names if n not in known])

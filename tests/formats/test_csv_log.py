@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import hashlib
+import warnings
 
 import numpy as np
 import pytest
 
+from formats import csv_log
 from formats.csv_log import read_csv_log, unwrap_counts, write_csv_log
 from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
 from formats.robot import Robot
@@ -258,3 +260,129 @@ def test_a_huge_cell_on_one_line(tmp_path):
     with pytest.raises(LogFormatError, match="row 4: unreadable row") as info:
         read_csv_log(path)
     assert "quote" not in str(info.value)
+
+
+# --- the typed fast read of a clean log against the full reader ----------------------------
+
+def _outcome(path, **kwargs):
+    """(arrays and metadata, warnings) of a read, or the error's text."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            run = read_csv_log(path, **kwargs)
+        except LogFormatError as err:
+            return str(err)
+    fields = ["time_ns", "ticks", "commands", "gains", "truth"]
+    arrays = [getattr(run, f) for f in fields]
+    arrays += [a for s in (run.sonar_front, run.sonar_rear) for a in (s.time_ns, s.range_m)]
+    shown = [None if a is None else (a.dtype.str, a.shape, a.tobytes()) for a in arrays]
+    return shown, run.metadata, [(w.category, str(w.message)) for w in caught]
+
+
+def _full_reader(monkeypatch, path, **kwargs):
+    with monkeypatch.context() as patch:
+        patch.setattr(csv_log, "_fast_run", lambda *args: None)
+        return _outcome(path, **kwargs)
+
+
+def _taken(path):
+    return csv_log._fast_run(path.read_bytes(), path, None, "") is not None
+
+
+def _clean_run(n, rng):
+    time_ns = np.arange(n, dtype=np.int64) * 10_000_000
+    return RunLog(
+        time_ns=time_ns,
+        ticks=np.cumsum(rng.integers(-5, 25, (n, 2)), axis=0),
+        sonar_front=SonarChannel(time_ns[::7], rng.uniform(0.0, 2.0, len(time_ns[::7]))),
+        sonar_rear=SonarChannel(
+            time_ns[3::5], np.r_[rng.uniform(0.5, 2.0, len(time_ns[3::5]) - 1), np.inf]
+        ),
+        commands=rng.normal(2000, 10, (n, 2)),
+        gains=np.column_stack([np.ones(n), rng.uniform(0.99, 1.01, n)]),
+        truth=rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-12, 12, (n, 3)),
+    )
+
+
+def test_clean_logs_take_the_fast_read_and_read_as_the_full_reader(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    samples = sorted((Path(__file__).parents[2] / "sample_logs").glob("*.csv"))
+    path = tmp_path / "run.csv"
+    write_csv_log(path, _clean_run(100, np.random.default_rng(5)))
+    robot = Robot(encoder_bits=16)
+    for log in [*samples, path]:
+        assert _taken(log), log
+        assert _outcome(log) == _full_reader(monkeypatch, log)
+        assert _outcome(log, robot=robot) == _full_reader(monkeypatch, log, robot=robot)
+
+
+CASES = [
+    HEADER + "0,0,0,,\n0.01,1,2,0.5,\n",
+    HEADER + "0,0,0,,\n0.01,1,2,inf,\n",  # no echo
+    HEADER + "0,0,0,,\n0.01,1,2,-inf,\n",
+    HEADER + "0,0,0,,\n0.01,1,2,-0.5,\n",
+    HEADER + "0,0,0,,\n0.01,1,2,nan,\n",
+    HEADER + "0,0,0,,\n0.01,1,2, 0.5,\n",
+    HEADER + "0,0,0,,\n0.01,1,2,0.5,,\n",  # a trailing comma
+    HEADER + "0,0,0,,\n0.01,1,2,0.5,,,\n",
+    HEADER + "0,0,0,,\n0.01,1,2,0.5,,7\n",  # an extra cell
+    HEADER + "0,0,0,,\n0.01,1,2\n",  # a short row
+    HEADER + "0,0,0,,\n,1,2,,\n",
+    HEADER + "0,0,0,,\n0.01,,2,,\n",
+    HEADER + "0,0,0,,\n0.01,1.0,2e1,,\n",
+    HEADER + "0,0,0,,\n0.01,1.5,2,,\n",
+    HEADER + "0,0,0,,\n0.01,9007199254740993,2,,\n",
+    HEADER + "0,0,0,,\n0.01,9223372036854775808,2,,\n",
+    HEADER + "0,0,0,,\n0.01,1e,2,,\n",
+    HEADER + "0,0,0,,\n0.01,-,2,,\n",
+    HEADER + "0,0,0,,\n0,1,2,,\n",  # time does not increase
+    HEADER + "0,0,0,,\n1e-10,1,2,,\n",
+    HEADER + "0,0,0,,\n1e12,1,2,,\n",
+    HEADER + "0,0,0,,\ninf,1,2,,\n",
+    HEADER + "0,0,0,,\n\n0.02,1,2,,\n",  # a blank row
+    HEADER + "0,0,0,,\n0.01,1,2,,\n\n\n",  # trailing blank lines
+    HEADER + "0,0,0,,\n0.01,1,2,,",  # no last line end
+    HEADER + "0,0,0,,\n0.01,1,2",
+    HEADER + '0,0,0,,\n0.01,"1",2,,\n',
+    HEADER + '0,0,0,,\n0.01,"1,2,,\n',
+    HEADER,
+    "t,ticks_left\n0,0\n",
+    "t,ticks_left,ticks_right,extra\n0,0,0,1\n0.01,1,2,3\n",
+    "t,ticks_left,ticks_right,\n0,0,0,\n0.01,1,2,\n",
+    "t,ticks_left,ticks_left\n0,0,0\n",
+    "t,ticks_left,ticks_right,cmd_left\n0,0,0,1\n",
+    "t,ticks_left,ticks_right,c_left,c_right\n0,0,0,1,0\n",
+    "t,ticks_left,ticks_right,c_left,c_right\n0,0,0,1,1\n0.01,1,2,1,\n",
+    "t,ticks_left,ticks_right,x,y,theta\n0,0,0,1,2,inf\n",
+    "\ufefft,ticks_left,ticks_right\n0,0,0\n0.01,1,2\n",
+    "t,ticks_left,ticks_right\r\n0,0,0\r\n0.01,1,2\r\n",
+    " t ,ticks_left,ticks_right\n0,0,0\n0.01,1,2\n",
+]
+
+
+@pytest.mark.parametrize("text", CASES)
+def test_every_log_reads_as_the_full_reader_reads_it(tmp_path, monkeypatch, text):
+    path = _write(tmp_path, text)
+    for strict in (False, True):
+        assert _outcome(path, strict=strict) == _full_reader(monkeypatch, path, strict=strict)
+
+
+def test_seeded_damage_to_a_clean_log_reads_as_the_full_reader(tmp_path, monkeypatch):
+    rng = np.random.default_rng(11)
+    clean = tmp_path / "clean.csv"
+    write_csv_log(clean, _clean_run(40, rng))
+    raw = clean.read_bytes()
+    tokens = [b"", b",", b"\n", b" ", b"nan", b"inf", b"-", b"e", b"1e400", b'"', b"0", b"\r"]
+    taken = 0
+    for case in range(60):
+        data = bytearray(raw)
+        for _ in range(int(rng.integers(1, 3))):
+            pos = int(rng.integers(raw.index(b"\n"), len(data)))
+            cut = int(rng.integers(0, 3))
+            data[pos : pos + cut] = tokens[int(rng.integers(len(tokens)))]
+        path = tmp_path / f"damaged{case}.csv"
+        path.write_bytes(bytes(data))
+        taken += _taken(path)
+        assert _outcome(path) == _full_reader(monkeypatch, path), bytes(data)
+    assert 0 < taken < 60

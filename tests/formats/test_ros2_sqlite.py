@@ -402,3 +402,65 @@ def test_our_writer_under_an_odd_name_writes_there_and_nowhere_else(tmp_path, ro
     storage = bag_storage(out / name)
     assert [f.parent for f in storage.files] == [out / name]
     np.testing.assert_array_equal(read_log(out / name).ticks, run.ticks)
+
+
+# --- rows read in blocks ---------------------------------------------------------------------
+
+
+@pytest.fixture
+def many_rows(tmp_path, ros2_store):
+    """A one-file bag with more rows than one fetched block, and rosbags' raw reading of it."""
+    from rosbags.rosbag2 import Reader
+
+    from formats.ros2_sqlite import _FETCH_ROWS
+
+    bag = _write_events(tmp_path / "many", ros2_store, _long_run(ros2_store, _FETCH_ROWS + 900))
+    with Reader(bag) as reader:
+        expected = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+    assert len(expected) > _FETCH_ROWS + 900
+    return bag, expected
+
+
+def _ours(bag, topics=None):
+    with open_sqlite_bag(bag, bag_storage(bag)) as reader:
+        chosen = [c for c in reader.connections if topics is None or c.topic in topics]
+        return [(c.topic, t, raw) for c, t, raw in reader.messages(chosen)]
+
+
+def test_rows_come_in_the_order_and_with_the_bytes_rosbags_reads(many_rows):
+    bag, expected = many_rows
+    got = _ours(bag)
+    assert got == expected
+    assert all(type(raw) is bytes and type(t) is int for _, t, raw in got)
+    topics = {topic for topic, _, _ in expected}
+    some = topics - {expected[0][0]}  # only the wanted topic ids are read
+    assert some
+    assert _ours(bag, some) == [m for m in expected if m[0] in some]
+
+
+def test_a_row_without_a_blob_is_refused_and_a_real_timestamp_read_as_before(many_rows):
+    bag, expected = many_rows
+    db = next(bag.glob("*.db3"))
+    with sqlite3.connect(db) as connection:
+        rowid, stamp = connection.execute(
+            "SELECT id, timestamp FROM messages ORDER BY timestamp LIMIT 1 OFFSET 5000"
+        ).fetchone()
+        connection.execute(
+            "UPDATE messages SET timestamp = timestamp + 0.5 WHERE id = ?", (rowid,)
+        )
+    connection.close()
+    got = _ours(bag)
+    moved = int(float(stamp) + 0.5)  # sqlite's REAL, truncated by int() as the reader did
+    assert [t for _, t, _ in got].count(moved) >= 1
+    assert sorted(got, key=lambda m: (m[1], m[0], m[2])) == sorted(
+        [
+            (topic, moved if t == stamp and i == 5000 else t, raw)
+            for i, (topic, t, raw) in enumerate(expected)
+        ],
+        key=lambda m: (m[1], m[0], m[2]),
+    )
+    with sqlite3.connect(db) as connection:
+        connection.execute("UPDATE messages SET data = 'text' WHERE id = ?", (rowid,))
+    connection.close()
+    with pytest.raises(LogFormatError, match=rf"message row {rowid} has no data blob"):
+        _ours(bag)
