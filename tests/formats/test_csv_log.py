@@ -264,6 +264,7 @@ def test_a_huge_cell_on_one_line(tmp_path):
 
 # --- the typed fast read of a clean log against the full reader ----------------------------
 
+
 def _outcome(path, **kwargs):
     """(arrays and metadata, warnings) of a read, or the error's text."""
     with warnings.catch_warnings(record=True) as caught:
