@@ -18,7 +18,10 @@ import struct
 import zlib
 from collections.abc import Collection, Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
 
 from formats.errors import LogFormatError
 from formats.limits import ChunkDamage, Damage, ReadLimits, inflate
@@ -123,6 +126,71 @@ class _Block:
 
 _Item = tuple[int, int, int, int]
 """(channel id, log time ns, start, end) of a message inside a buffer."""
+
+_Ints = npt.NDArray[np.int64]
+
+
+class _Items(NamedTuple):
+    """The messages of a decompressed chunk, in chunk order (byte offsets into it)."""
+
+    ids: _Ints  # channel ids
+    stamps: _Ints  # log times, ns
+    starts: _Ints  # first byte of each message's data
+    ends: _Ints  # one past its last byte
+
+    @classmethod
+    def of(cls, items: list[_Item]) -> _Items:
+        table = np.array(items, dtype=np.int64).reshape(-1, 4)
+        return cls(table[:, 0], table[:, 1], table[:, 2], table[:, 3])
+
+
+def _at(data: bytes, offsets: npt.NDArray[np.int64], dtype: str, skip: int) -> npt.NDArray[Any]:
+    """The ``dtype`` field ``skip`` bytes after each of ``offsets`` in ``data`` (unaligned)."""
+    width = np.dtype(dtype).itemsize
+    view = np.ndarray((len(data) - skip - width + 1,), dtype, data, skip, (1,))
+    return view[offsets]
+
+
+def _bulk(data: bytes) -> _Items | None:
+    """The messages of a chunk made only of well-formed message records, else None.
+
+    Every byte ``0x05`` (the message opcode) with room for a message's fixed fields after
+    it is a candidate record start; each candidate's length says where the next record
+    would start. Following those links from byte 0 (by pointer doubling, in numpy) gives
+    the records the record-by-record parse reads, as long as each lands on a candidate;
+    when the chain ends exactly at the chunk's end, every record is a well-formed message
+    and these are the parse's messages. Anything else (schemas or channels in the chunk,
+    damage): None, and the chunk is parsed record by record.
+    """
+    n = len(data)
+    u8 = np.frombuffer(data, np.uint8)
+    starts = np.flatnonzero(u8[: max(n - _DATA_AT + 1, 0)] == _MESSAGE)
+    if starts.size == 0 or starts[0] != 0:
+        return None
+    k = starts.size
+    lengths = _at(data, starts, "<u8", 1)
+    ok = (lengths >= _MESSAGE_HEAD.size) & (lengths <= n)
+    ends = starts + 9 + np.where(ok, lengths, 0).astype(np.int64)
+    found = np.minimum(np.searchsorted(starts, ends), k - 1)
+    links = np.append(np.where(ok & (starts[found] == ends), found, k), k)  # k: nowhere
+    chain = np.zeros(k + 1, dtype=bool)
+    chain[0] = True
+    while True:  # chain: the records up to 2^i links from byte 0
+        grown = chain.copy()
+        grown[links[chain]] = True
+        if np.array_equal(grown, chain):
+            break
+        chain, links = grown, links[links]
+    on = np.flatnonzero(chain[:k])
+    last = on[-1]
+    if not ok[last] or int(ends[last]) != n:
+        return None
+    at = starts[on]
+    log_times = _at(data, at, "<u8", 15)
+    if np.any(log_times > _MAX_NS):
+        return None
+    ids = _at(data, at, "<u2", 9).astype(np.int64)
+    return _Items(ids, log_times.astype(np.int64), at + _DATA_AT, ends[on])
 
 
 class McapFile:
@@ -276,7 +344,7 @@ class McapFile:
                 if self._read_at(size - 8, 8) != MAGIC:
                     broke = f"at byte {size} of {size} (in its summary, after all the data)"
                 break
-            items: list[_Item] = []
+            items = _Items.of([])
             if opcode in {_SCHEMA, _CHANNEL}:
                 try:
                     self._register(opcode, self.stream.read(length))
@@ -292,13 +360,13 @@ class McapFile:
                         f"{self._where(offset, 'message')}: log time {log_time} ns is beyond "
                         "the int64 range (a damaged time field)"
                     )
-                items = [(cid, log_time, 0, 0)]
+                items = _Items.of([(cid, log_time, 0, 0)])
                 self.blocks.append(_Block(offset, 9 + length, frozenset([cid]), chunk=False))
             elif opcode == _CHUNK:
                 found = self._chunk(offset, self.stream.read(length), register=True)
                 if found is not None:
                     items = found[1]
-                    cids = frozenset(i[0] for i in items)
+                    cids = frozenset(np.unique(items.ids).tolist())
                     self.blocks.append(_Block(offset, 9 + length, cids, chunk=True))
             elif _DATA_END < opcode < _PRIVATE:
                 # No official record has this opcode (0x80 and up are private records, which
@@ -309,11 +377,14 @@ class McapFile:
                     f"unknown opcode 0x{opcode:02x}, {9 + length} bytes skipped: a chunk whose "
                     "opcode is damaged?",
                 )
-            for cid, log_time, _, _ in items:
-                self.counts[cid] = self.counts.get(cid, 0) + 1
-                first = log_time if first is None else min(first, log_time)
-                last = log_time if last is None else max(last, log_time)
-                total += 1
+            if items.stamps.size:
+                low, high = int(items.stamps.min()), int(items.stamps.max())
+                first = low if first is None else min(first, low)
+                last = high if last is None else max(last, high)
+            total += items.stamps.size
+            ids, counts = np.unique(items.ids, return_counts=True)
+            for cid, count in zip(ids.tolist(), counts.tolist(), strict=True):
+                self.counts[cid] = self.counts.get(cid, 0) + count
             offset = end
         self._finish_channels()
         if broke:
@@ -324,7 +395,7 @@ class McapFile:
 
     def _chunk(
         self, offset: int, content: bytes | memoryview, register: bool
-    ) -> tuple[bytes, list[_Item]] | None:
+    ) -> tuple[bytes, _Items] | None:
         """Decompressed records and message positions of a chunk; None when damaged."""
         where = self._where(offset, "chunk")
         try:
@@ -343,7 +414,8 @@ class McapFile:
                 self.damage.unchecked.add(offset)
             elif (actual := zlib.crc32(data)) != crc:
                 raise ChunkDamage(f"CRC mismatch: stored {crc:#010x}, computed {actual:#010x}")
-            return data, self._inner(data, register)
+            items = _bulk(data)  # None unless every record is a message: none to register
+            return data, _Items.of(self._inner(data, register)) if items is None else items
         except ChunkDamage as err:
             self.damage.chunk("MCAP chunk", offset, str(err))
             return None
@@ -419,6 +491,7 @@ class McapFile:
         Raises:
             LogFormatError: The file changed while read, or (strict) a damaged chunk.
         """
+        chosen = np.fromiter(wanted, dtype=np.int64, count=len(wanted))
         for block in self.blocks:
             if block.channels is not None and block.channels.isdisjoint(wanted):
                 continue
@@ -435,6 +508,14 @@ class McapFile:
             if found is None:
                 continue
             data, items = found
-            for cid, log_time, start, end in items:
-                if cid in wanted:
-                    yield cid, log_time, data[start:end]
+            keep = np.isin(items.ids, chosen)
+            if not keep.all():
+                items = _Items(*(column[keep] for column in items))
+            for cid, log_time, start, end in zip(
+                items.ids.tolist(),
+                items.stamps.tolist(),
+                items.starts.tolist(),
+                items.ends.tolist(),
+                strict=True,
+            ):
+                yield cid, log_time, data[start:end]

@@ -9,6 +9,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
+from formats import mcap_scan
 from formats.errors import DamagedLogWarning, LogFormatError
 from formats.inspect import inspect_log
 from formats.limits import DEFAULT_LIMITS, ChunkDamage, Damage
@@ -267,10 +268,17 @@ def _record_by_record(log, data, register=False):
 
 
 def _fast(log, data, register=False):
+    """The unpack loop's result, after checking the bulk parse against it."""
     try:
-        return log._inner(data, register)
+        items = log._inner(data, register)
     except ChunkDamage as err:
+        assert mcap_scan._bulk(data) is None
         return str(err)
+    bulk = mcap_scan._bulk(data)
+    if bulk is not None:
+        expected = mcap_scan._Items.of(items)
+        assert all(np.array_equal(a, b) for a, b in zip(bulk, expected, strict=True))
+    return items
 
 
 def _decompressed_chunks(path):
@@ -293,10 +301,12 @@ def test_fast_chunk_loop_equals_the_record_by_record_parse(tmp_path, ros2_store,
         *sorted(realbag("rosbag2-mcap-talker").glob("*.mcap")),
     ]
     rng = np.random.default_rng(7)
+    bulk = 0
     for path in paths:
         log, chunks, stream = _decompressed_chunks(path)
         with stream:
             for data in chunks:
+                bulk += mcap_scan._bulk(data) is not None
                 for register in (False, True):
                     expected = _record_by_record(log, data, register)
                     assert not isinstance(expected, str)
@@ -307,6 +317,7 @@ def test_fast_chunk_loop_equals_the_record_by_record_parse(tmp_path, ros2_store,
                         damaged[pos] ^= 1 << int(rng.integers(8))
                     damaged = bytes(damaged[: int(rng.integers(len(data) // 2, len(data) + 1))])
                     assert _fast(log, damaged) == _record_by_record(log, damaged)
+    assert bulk >= 10  # most chunks hold messages only: the bulk parse reads them
 
 
 def test_hand_built_records_give_the_same_errors_as_the_record_by_record_parse(tmp_path):
