@@ -9,6 +9,11 @@ seeking ahead, up to the first record that is incomplete or invalid: the intact 
 used and a warning says how much it holds (or, strict, the file is refused). Every length is
 checked against the file size and :class:`~formats.limits.ReadLimits` before anything is
 read, and chunks are decompressed with a cap. Messages come in file order.
+
+A chunk made only of message records is parsed in bulk
+(:func:`formats.chunk_records.mcap_chunk_messages`); any other, by a loop of one
+``unpack_from`` per message record and the per-record code (:meth:`McapFile._record`) for
+everything else, which gives every error message.
 """
 
 from __future__ import annotations
@@ -18,11 +23,11 @@ import struct
 import zlib
 from collections.abc import Collection, Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, BinaryIO, NamedTuple
+from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
-import numpy.typing as npt
 
+from formats.chunk_records import ChunkMessages, mcap_chunk_messages
 from formats.errors import LogFormatError
 from formats.limits import ChunkDamage, Damage, ReadLimits, inflate
 from formats.msgdefs import MessageDefinition, from_schema
@@ -126,71 +131,6 @@ class _Block:
 
 _Item = tuple[int, int, int, int]
 """(channel id, log time ns, start, end) of a message inside a buffer."""
-
-_Ints = npt.NDArray[np.int64]
-
-
-class _Items(NamedTuple):
-    """The messages of a decompressed chunk, in chunk order (byte offsets into it)."""
-
-    ids: _Ints  # channel ids
-    stamps: _Ints  # log times, ns
-    starts: _Ints  # first byte of each message's data
-    ends: _Ints  # one past its last byte
-
-    @classmethod
-    def of(cls, items: list[_Item]) -> _Items:
-        table = np.array(items, dtype=np.int64).reshape(-1, 4)
-        return cls(table[:, 0], table[:, 1], table[:, 2], table[:, 3])
-
-
-def _at(data: bytes, offsets: npt.NDArray[np.int64], dtype: str, skip: int) -> npt.NDArray[Any]:
-    """The ``dtype`` field ``skip`` bytes after each of ``offsets`` in ``data`` (unaligned)."""
-    width = np.dtype(dtype).itemsize
-    view = np.ndarray((len(data) - skip - width + 1,), dtype, data, skip, (1,))
-    return view[offsets]
-
-
-def _bulk(data: bytes) -> _Items | None:
-    """The messages of a chunk made only of well-formed message records, else None.
-
-    Every byte ``0x05`` (the message opcode) with room for a message's fixed fields after
-    it is a candidate record start; each candidate's length says where the next record
-    would start. Following those links from byte 0 (by pointer doubling, in numpy) gives
-    the records the record-by-record parse reads, as long as each lands on a candidate;
-    when the chain ends exactly at the chunk's end, every record is a well-formed message
-    and these are the parse's messages. Anything else (schemas or channels in the chunk,
-    damage): None, and the chunk is parsed record by record.
-    """
-    n = len(data)
-    u8 = np.frombuffer(data, np.uint8)
-    starts = np.flatnonzero(u8[: max(n - _DATA_AT + 1, 0)] == _MESSAGE)
-    if starts.size == 0 or starts[0] != 0:
-        return None
-    k = starts.size
-    lengths = _at(data, starts, "<u8", 1)
-    ok = (lengths >= _MESSAGE_HEAD.size) & (lengths <= n)
-    ends = starts + 9 + np.where(ok, lengths, 0).astype(np.int64)
-    found = np.minimum(np.searchsorted(starts, ends), k - 1)
-    links = np.append(np.where(ok & (starts[found] == ends), found, k), k)  # k: nowhere
-    chain = np.zeros(k + 1, dtype=bool)
-    chain[0] = True
-    while True:  # chain: the records up to 2^i links from byte 0
-        grown = chain.copy()
-        grown[links[chain]] = True
-        if np.array_equal(grown, chain):
-            break
-        chain, links = grown, links[links]
-    on = np.flatnonzero(chain[:k])
-    last = on[-1]
-    if not ok[last] or int(ends[last]) != n:
-        return None
-    at = starts[on]
-    log_times = _at(data, at, "<u8", 15)
-    if np.any(log_times > _MAX_NS):
-        return None
-    ids = _at(data, at, "<u2", 9).astype(np.int64)
-    return _Items(ids, log_times.astype(np.int64), at + _DATA_AT, ends[on])
 
 
 class McapFile:
@@ -344,7 +284,7 @@ class McapFile:
                 if self._read_at(size - 8, 8) != MAGIC:
                     broke = f"at byte {size} of {size} (in its summary, after all the data)"
                 break
-            items = _Items.of([])
+            items = ChunkMessages.of([])
             if opcode in {_SCHEMA, _CHANNEL}:
                 try:
                     self._register(opcode, self.stream.read(length))
@@ -360,7 +300,7 @@ class McapFile:
                         f"{self._where(offset, 'message')}: log time {log_time} ns is beyond "
                         "the int64 range (a damaged time field)"
                     )
-                items = _Items.of([(cid, log_time, 0, 0)])
+                items = ChunkMessages.of([(cid, log_time, 0, 0)])
                 self.blocks.append(_Block(offset, 9 + length, frozenset([cid]), chunk=False))
             elif opcode == _CHUNK:
                 found = self._chunk(offset, self.stream.read(length), register=True)
@@ -395,7 +335,7 @@ class McapFile:
 
     def _chunk(
         self, offset: int, content: bytes | memoryview, register: bool
-    ) -> tuple[bytes, _Items] | None:
+    ) -> tuple[bytes, ChunkMessages] | None:
         """Decompressed records and message positions of a chunk; None when damaged."""
         where = self._where(offset, "chunk")
         try:
@@ -414,8 +354,8 @@ class McapFile:
                 self.damage.unchecked.add(offset)
             elif (actual := zlib.crc32(data)) != crc:
                 raise ChunkDamage(f"CRC mismatch: stored {crc:#010x}, computed {actual:#010x}")
-            items = _bulk(data)  # None unless every record is a message: none to register
-            return data, _Items.of(self._inner(data, register)) if items is None else items
+            items = mcap_chunk_messages(data)  # None unless all are messages: none to register
+            return data, ChunkMessages.of(self._inner(data, register)) if items is None else items
         except ChunkDamage as err:
             self.damage.chunk("MCAP chunk", offset, str(err))
             return None
@@ -510,7 +450,7 @@ class McapFile:
             data, items = found
             keep = np.isin(items.ids, chosen)
             if not keep.all():
-                items = _Items(*(column[keep] for column in items))
+                items = ChunkMessages(*(column[keep] for column in items))
             for cid, log_time, start, end in zip(
                 items.ids.tolist(),
                 items.stamps.tolist(),

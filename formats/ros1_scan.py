@@ -15,26 +15,24 @@ so a chunk is known damaged only when it fails to decompress or its records do n
 Messages come in file order.
 
 Chunks are parsed in bulk: a chunk made only of message records whose headers all have the
-same 38-byte layout (the fields ``op``, ``conn`` and ``time`` in one order, as rosbag and
-rosbags write them) is read by one regular-expression pass over its headers and a few numpy
-operations (:func:`_bulk`), which also prove that those records tile the chunk exactly as
-the record-by-record parse would read it; any other chunk (connection records inside it,
-other header layouts, damage) is parsed record by record (:meth:`Ros1Bag._inner`), which
-remains the reference and the source of every error message.
+same 38-byte layout (``op``, ``conn`` and ``time`` in one order, as rosbag and rosbags write
+them) is read by one regular-expression pass and a few numpy operations
+(:func:`formats.chunk_records.ros1_chunk_messages`), which also prove that those records
+tile the chunk as the record-by-record parse reads it; any other chunk (connection records
+inside it, other layouts, damage) is parsed record by record (:meth:`Ros1Bag._inner`), the
+reference and the source of every error message.
 """
 
 from __future__ import annotations
 
-import itertools
-import re
 import struct
 from collections.abc import Collection, Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, BinaryIO, NamedTuple
+from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
-import numpy.typing as npt
 
+from formats.chunk_records import ChunkMessages, ros1_chunk_messages
 from formats.errors import LogFormatError
 from formats.limits import ChunkDamage, Damage, ReadLimits, inflate
 from formats.msgdefs import MessageDefinition
@@ -129,96 +127,6 @@ class _Record:
 
 _Item = tuple[int, int, int, int]
 """(connection id, time ns, start, end) of a message inside a buffer."""
-
-_Ints = npt.NDArray[np.int64]
-
-
-class _Items(NamedTuple):
-    """The messages of a decompressed chunk, in chunk order (byte offsets into it)."""
-
-    ids: _Ints  # connection ids
-    stamps: _Ints  # record times, ns
-    starts: _Ints  # first byte of each message's data
-    ends: _Ints  # one past its last byte
-
-    @classmethod
-    def of(cls, items: list[_Item]) -> _Items:
-        table = np.array(items, dtype=np.int64).reshape(-1, 4)
-        return cls(table[:, 0], table[:, 1], table[:, 2], table[:, 3])
-
-
-_HEAD_BYTES = 4 + 38 + 4  # header length, the three fields, data length
-_FIELD_BYTES = {"op": 1, "conn": 4, "time": 8}
-
-
-@dataclass(frozen=True)
-class _Layout:
-    """One order of the ``op``/``conn``/``time`` fields of a 38-byte message record header."""
-
-    pattern: re.Pattern[bytes]  # the 46 bytes from header length to data length
-    dtype: np.dtype[np.void]  # the same 46 bytes as a record: conn, sec, nsec, size
-
-
-def _layout(order: tuple[str, ...]) -> _Layout:
-    regex, names, formats, offsets = [re.escape(_U32.pack(38))], [], [], []
-    at = 4
-    for name in order:
-        size = _FIELD_BYTES[name]
-        label = _U32.pack(len(name) + 1 + size) + name.encode() + b"="
-        at += len(label)
-        if name == "op":
-            regex.append(re.escape(label + bytes([_MSGDATA])))
-        else:
-            regex.append(re.escape(label) + b".{%d}" % size)
-            names += ["conn"] if name == "conn" else ["sec", "nsec"]
-            formats += ["<u4"] if name == "conn" else ["<u4", "<u4"]
-            offsets += [at] if name == "conn" else [at, at + 4]
-        at += size
-    regex.append(b".{4}")
-    dtype = np.dtype(
-        {
-            "names": [*names, "size"],
-            "formats": [*formats, "<u4"],
-            "offsets": [*offsets, at],
-            "itemsize": _HEAD_BYTES,
-        }
-    )
-    return _Layout(re.compile(b"".join(regex), re.DOTALL), dtype)
-
-
-_LAYOUTS = tuple(_layout(order) for order in itertools.permutations(("op", "conn", "time")))
-_WINDOW = np.dtype(f"V{_HEAD_BYTES}")
-
-
-def _bulk(data: bytes) -> _Items | None:
-    """The messages of a chunk made only of message records of one header layout, else None.
-
-    The headers are found by one regular-expression pass; the records they describe, laid
-    end to end from byte 0, must end exactly at the end of the chunk and have at each of
-    their offsets exactly the header that was found. Then the record-by-record parse reads
-    the same records (each header is the one at its offset, and says where the next one
-    starts), so both give the same messages. None: parse record by record.
-    """
-    if len(data) < _HEAD_BYTES:
-        return None
-    for layout in _LAYOUTS:
-        if layout.pattern.match(data):
-            break
-    else:
-        return None
-    heads = layout.pattern.findall(data)
-    joined = b"".join(heads)
-    table = np.frombuffer(joined, layout.dtype)
-    sizes = table["size"].astype(np.int64) + _HEAD_BYTES
-    ends = np.cumsum(sizes)
-    if int(ends[-1]) != len(data):
-        return None
-    offsets = ends - sizes
-    window = np.ndarray((len(data) - _HEAD_BYTES + 1,), _WINDOW, data, 0, (1,))
-    if window[offsets].tobytes() != joined:
-        return None
-    stamps = table["sec"].astype(np.int64) * 1_000_000_000 + table["nsec"]
-    return _Items(table["conn"].astype(np.int64), stamps, offsets + _HEAD_BYTES, ends)
 
 
 class Ros1Bag:
@@ -377,7 +285,7 @@ class Ros1Bag:
                 op = _op(record.fields)
             except _Malformed as err:
                 raise LogFormatError(f"{self._where(offset)}: malformed ({err})") from err
-            items = _Items.of([])
+            items = ChunkMessages.of([])
             if op == _CHUNK:
                 found = self._chunk(record, register=True)
                 if found is not None:
@@ -409,7 +317,7 @@ class Ros1Bag:
 
     # -- chunks and messages -------------------------------------------------------------
 
-    def _chunk(self, record: _Record, register: bool) -> tuple[bytes, _Items] | None:
+    def _chunk(self, record: _Record, register: bool) -> tuple[bytes, ChunkMessages] | None:
         """Decompressed records and message positions of a chunk; None when damaged."""
         where = self._where(record.offset, "chunk")
         try:
@@ -419,8 +327,8 @@ class Ros1Bag:
             except (KeyError, _Malformed) as err:
                 raise ChunkDamage(f"bad chunk header ({err})") from err
             data = inflate(self._data(record), compression, size, self.limits, where)
-            items = _bulk(data)
-            return data, _Items.of(self._inner(data, register)) if items is None else items
+            items = ros1_chunk_messages(data)
+            return data, ChunkMessages.of(self._inner(data, register)) if items is None else items
         except ChunkDamage as err:
             self.damage.chunk("ROS 1 bag chunk", record.offset, str(err))
             return None
@@ -478,7 +386,7 @@ class Ros1Bag:
             data, items = found
             keep = np.isin(items.ids, wanted)
             if not keep.all():
-                items = _Items(*(column[keep] for column in items))
+                items = ChunkMessages(*(column[keep] for column in items))
             for cid, stamp, start, end in zip(
                 items.ids.tolist(),
                 items.stamps.tolist(),

@@ -9,7 +9,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from formats import mcap_scan
+from formats import chunk_records
 from formats.errors import DamagedLogWarning, LogFormatError
 from formats.inspect import inspect_log
 from formats.limits import DEFAULT_LIMITS, ChunkDamage, Damage
@@ -272,11 +272,11 @@ def _fast(log, data, register=False):
     try:
         items = log._inner(data, register)
     except ChunkDamage as err:
-        assert mcap_scan._bulk(data) is None
+        assert chunk_records.mcap_chunk_messages(data) is None
         return str(err)
-    bulk = mcap_scan._bulk(data)
+    bulk = chunk_records.mcap_chunk_messages(data)
     if bulk is not None:
-        expected = mcap_scan._Items.of(items)
+        expected = chunk_records.ChunkMessages.of(items)
         assert all(np.array_equal(a, b) for a, b in zip(bulk, expected, strict=True))
     return items
 
@@ -306,7 +306,7 @@ def test_fast_chunk_loop_equals_the_record_by_record_parse(tmp_path, ros2_store,
         log, chunks, stream = _decompressed_chunks(path)
         with stream:
             for data in chunks:
-                bulk += mcap_scan._bulk(data) is not None
+                bulk += chunk_records.mcap_chunk_messages(data) is not None
                 for register in (False, True):
                     expected = _record_by_record(log, data, register)
                     assert not isinstance(expected, str)

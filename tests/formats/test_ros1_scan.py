@@ -9,7 +9,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from formats import ros1_scan
+from formats import chunk_records, ros1_scan
 from formats.errors import DamagedLogWarning, LogFormatError
 from formats.limits import DEFAULT_LIMITS, Damage, inflate
 from formats.ros1_scan import Ros1Bag
@@ -144,10 +144,12 @@ def test_bulk_chunk_parse_equals_the_record_by_record_parse(tmp_path, ros1_store
     bulk = 0
     for path in paths:
         for bag, data in _chunks(path):
-            items = ros1_scan._bulk(data)
+            items = chunk_records.ros1_chunk_messages(data)
             if items is not None:
                 bulk += 1
-                assert _same_items(items, ros1_scan._Items.of(bag._inner(data, register=False)))
+                assert _same_items(
+                    items, chunk_records.ChunkMessages.of(bag._inner(data, register=False))
+                )
     assert bulk >= 20  # the bulk parse is the one used (real bags keep connections in chunks)
 
 
@@ -167,7 +169,7 @@ def _everything(path, *, strict=False):
 
 def _record_by_record(monkeypatch, path, **kwargs):
     with monkeypatch.context() as patch:
-        patch.setattr(ros1_scan, "_bulk", lambda data: None)
+        patch.setattr(ros1_scan, "ros1_chunk_messages", lambda data: None)
         return _everything(path, **kwargs)
 
 
