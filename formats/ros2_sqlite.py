@@ -93,6 +93,7 @@ class _Storage:
         self.definitions: dict[str, MessageDefinition] = {}
         self.hashes: dict[int, str] = {}
         self.counts: dict[int, int] = {}
+        self.odd: set[int] = set()  # topics with a row whose time or data has another type
         problem = header_problem(db)
         source, query = db, "mode=ro&immutable=1"
         self.side = _side_files(db)
@@ -126,11 +127,12 @@ class _Storage:
         self._definitions()
         if problem is None:
             try:  # every table page (row counts) and, stepped in C, the time order read
-                self.counts = dict(
-                    self.connection.execute(
-                        "SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"
-                    ).fetchall()
-                )
+                tally = self.connection.execute(
+                    "SELECT topic_id, COUNT(*), TOTAL(typeof(timestamp) != 'integer' "
+                    "OR typeof(data) != 'blob') FROM messages GROUP BY topic_id"
+                ).fetchall()
+                self.counts = {tid: count for tid, count, _ in tally}
+                self.odd = {tid for tid, _, odd in tally if odd}
                 self.connection.execute(
                     "SELECT timestamp FROM messages ORDER BY timestamp, rowid LIMIT 1 OFFSET ?",
                     (2**62,),
@@ -253,7 +255,9 @@ class _Storage:
 
         Each row is ``(timestamp ns, row id, topic id, data)``; one query reads them all
         (only those topics' rows, in ``(timestamp, rowid)`` order), fetched
-        :data:`_FETCH_ROWS` at a time.
+        :data:`_FETCH_ROWS` at a time. Rows are checked one by one only on topics whose
+        rows, counted when the file was opened, include one whose time is not an integer
+        or whose data is not a blob.
 
         Raises:
             LogFormatError: A row without a data blob, or a failed read.
@@ -273,10 +277,9 @@ class _Storage:
         )
         try:
             cursor = self.connection.execute(query, ids)
+            odd = not self.odd.isdisjoint(ids)  # else every row has an integer time and a blob
             while block := cursor.fetchmany(_FETCH_ROWS):
-                if not all(r[0].__class__ is int and r[3].__class__ is bytes for r in block):
-                    block = [self._checked(row) for row in block]
-                yield block
+                yield [self._checked(row) for row in block] if odd else block
         except sqlite3.DatabaseError as err:
             raise LogFormatError(
                 f"{self.db}: damaged sqlite database, reading its messages failed ({err})"
