@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from formats import csv_log
+from formats import csv_fast
 from formats.csv_log import read_csv_log, unwrap_counts, write_csv_log
 from formats.errors import DamagedLogWarning, LogFormatError, UnknownColumnWarning
 from formats.robot import Robot
@@ -282,12 +282,12 @@ def _outcome(path, **kwargs):
 
 def _full_reader(monkeypatch, path, **kwargs):
     with monkeypatch.context() as patch:
-        patch.setattr(csv_log, "_fast_run", lambda *args: None)
+        patch.setattr(csv_fast, "clean_run", lambda *args: None)
         return _outcome(path, **kwargs)
 
 
 def _taken(path):
-    return csv_log._fast_run(path.read_bytes(), path, None, "") is not None
+    return csv_fast.clean_run(path.read_bytes(), path, None, "") is not None
 
 
 def _clean_run(n, rng):
