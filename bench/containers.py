@@ -162,13 +162,47 @@ def _timed(read: Callable[[], int]) -> tuple[float, int]:
     return time.perf_counter() - start, n
 
 
-def measure(repeats: int, inputs: Any = None, logs: Path | None = None) -> list[dict]:
+def measure_format(fmt: str, path: Path, repeats: int, baseline_repeats: int) -> list[dict]:
+    """The rows of one format (see :func:`measure`)."""
+    cases = _cases(fmt, path)
+    seconds: list[list[float]] = [[] for _ in cases]
+    counts = [0] * len(cases)
+    for run in range(repeats):
+        for i, (_, read) in enumerate(cases):
+            if i == 0 or run < baseline_repeats:
+                elapsed, counts[i] = _timed(read)
+                seconds[i].append(elapsed)
+    unit = "rows/s" if fmt == "csv" else "msg/s"
+    what = "rows" if fmt == "csv" else "messages"
+    ours = counts[0] / statistics.median(seconds[0])
+    rows = []
+    for (name, _), times, n in zip(cases[1:], seconds[1:], counts[1:], strict=True):
+        shown = name if n == counts[0] else f"{name} [read {n:,} {what}, ours {counts[0]:,}]"
+        if len(times) != repeats:
+            shown += f" (median of {len(times)})"
+        rows.append(
+            {
+                "case": f"raw iteration {fmt} ({counts[0]:,} {what})",
+                "figure": ours,
+                "unit": unit,
+                "baseline": shown,
+                "baseline_figure": n / statistics.median(times),
+            }
+        )
+    return rows
+
+
+def measure(
+    repeats: int, inputs: Any = None, logs: Path | None = None, baseline_repeats: int | None = None
+) -> list[dict]:
     """Median messages/s (rows/s for CSV) of each container's raw iteration and baselines.
 
     Args:
         repeats: Runs per case (the median is taken); the cases of a format interleave.
         inputs: The ``bench`` entry point's inputs (``bench.inputs.Inputs``), if any.
         logs: A folder of ready logs (:data:`NAMES`), instead of ``inputs``.
+        baseline_repeats: Runs of each baseline (default ``repeats``; fewer on a slow day:
+            the rosbags deserialize loop takes tens of seconds per run).
 
     Returns:
         One row per (format, baseline): ``case``, ``figure`` (ours, higher is better),
@@ -176,42 +210,28 @@ def measure(repeats: int, inputs: Any = None, logs: Path | None = None) -> list[
     """
     rows = []
     for fmt, path in _logs(inputs, logs).items():
-        cases = _cases(fmt, path)
-        seconds: list[list[float]] = [[] for _ in cases]
-        counts = [0] * len(cases)
-        for _ in range(repeats):
-            for i, (_, read) in enumerate(cases):
-                elapsed, counts[i] = _timed(read)
-                seconds[i].append(elapsed)
-        unit = "rows/s" if fmt == "csv" else "msg/s"
-        what = "rows" if fmt == "csv" else "messages"
-        ours = counts[0] / statistics.median(seconds[0])
-        for (name, _), times, n in zip(cases[1:], seconds[1:], counts[1:], strict=True):
-            shown = name if n == counts[0] else f"{name} [read {n:,} {what}, ours {counts[0]:,}]"
-            rows.append(
-                {
-                    "case": f"raw iteration {fmt} ({counts[0]:,} {what})",
-                    "figure": ours,
-                    "unit": unit,
-                    "baseline": shown,
-                    "baseline_figure": n / statistics.median(times),
-                }
-            )
+        rows += measure_format(fmt, path, repeats, baseline_repeats or repeats)
     return rows
 
 
 def main() -> None:
-    """Print the table of :func:`measure`."""
+    """Print the rows of :func:`measure`, each format as soon as it is measured."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--baseline-repeats", type=int, default=None)
     parser.add_argument("--logs", type=Path, default=None, help="folder of ready logs")
+    parser.add_argument("--only", default="", help="formats, comma-separated (default all)")
     args = parser.parse_args()
-    for r in measure(args.repeats, logs=args.logs):
-        ratio = r["figure"] / r["baseline_figure"]
-        print(
-            f"{r['case']:<44} {r['figure']:>12,.0f} {r['unit']:<7} vs {r['baseline']}: "
-            f"{r['baseline_figure']:,.0f} ({ratio:.2f}x)"
-        )
+    for fmt, path in _logs(None, args.logs).items():
+        if args.only and fmt not in args.only.split(","):
+            continue
+        for r in measure_format(fmt, path, args.repeats, args.baseline_repeats or args.repeats):
+            ratio = r["figure"] / r["baseline_figure"]
+            print(
+                f"{r['case']:<44} {r['figure']:>12,.0f} {r['unit']:<7} vs {r['baseline']}: "
+                f"{r['baseline_figure']:,.0f} ({ratio:.2f}x)",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
