@@ -198,6 +198,11 @@ def read_csv_log(path: Path, robot: Robot | None = None, *, strict: bool = False
     except OSError as err:
         raise LogFormatError(f"{path}: cannot read CSV ({err.strerror or err})") from err
     sha256 = hashlib.sha256(raw).hexdigest()
+    from formats.csv_fast import clean_run  # noqa: PLC0415 - it imports this module
+
+    fast = clean_run(raw, path, robot, sha256)
+    if fast is not None:
+        return fast
     raw = _check_layout(raw, path, strict=strict)
     try:
         with warnings.catch_warnings():

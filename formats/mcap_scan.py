@@ -9,6 +9,11 @@ seeking ahead, up to the first record that is incomplete or invalid: the intact 
 used and a warning says how much it holds (or, strict, the file is refused). Every length is
 checked against the file size and :class:`~formats.limits.ReadLimits` before anything is
 read, and chunks are decompressed with a cap. Messages come in file order.
+
+A chunk made only of message records is parsed in bulk
+(:func:`formats.chunk_records.mcap_chunk_messages`); any other, by a loop of one
+``unpack_from`` per message record and the per-record code (:meth:`McapFile._record`) for
+everything else, which gives every error message.
 """
 
 from __future__ import annotations
@@ -20,6 +25,9 @@ from collections.abc import Collection, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, BinaryIO
 
+import numpy as np
+
+from formats.chunk_records import ChunkMessages, mcap_chunk_messages
 from formats.errors import LogFormatError
 from formats.limits import ChunkDamage, Damage, ReadLimits, inflate
 from formats.msgdefs import MessageDefinition, from_schema
@@ -37,6 +45,8 @@ _PREFIX = struct.Struct("<BQ")
 _FOOTER_BYTES = 9 + 20
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
+_MESSAGE_START = struct.Struct("<BQHIQ")  # opcode, length, channel id, sequence, log time
+_DATA_AT = 9 + _MESSAGE_HEAD.size  # a message record's data, from the record's start
 _MAX_NS = (1 << 63) - 1  # times are int64 nanoseconds at I/O (up to the year 2262)
 
 
@@ -274,7 +284,7 @@ class McapFile:
                 if self._read_at(size - 8, 8) != MAGIC:
                     broke = f"at byte {size} of {size} (in its summary, after all the data)"
                 break
-            items: list[_Item] = []
+            items = ChunkMessages.of([])
             if opcode in {_SCHEMA, _CHANNEL}:
                 try:
                     self._register(opcode, self.stream.read(length))
@@ -290,13 +300,13 @@ class McapFile:
                         f"{self._where(offset, 'message')}: log time {log_time} ns is beyond "
                         "the int64 range (a damaged time field)"
                     )
-                items = [(cid, log_time, 0, 0)]
+                items = ChunkMessages.of([(cid, log_time, 0, 0)])
                 self.blocks.append(_Block(offset, 9 + length, frozenset([cid]), chunk=False))
             elif opcode == _CHUNK:
                 found = self._chunk(offset, self.stream.read(length), register=True)
                 if found is not None:
                     items = found[1]
-                    cids = frozenset(i[0] for i in items)
+                    cids = frozenset(np.unique(items.ids).tolist())
                     self.blocks.append(_Block(offset, 9 + length, cids, chunk=True))
             elif _DATA_END < opcode < _PRIVATE:
                 # No official record has this opcode (0x80 and up are private records, which
@@ -307,11 +317,14 @@ class McapFile:
                     f"unknown opcode 0x{opcode:02x}, {9 + length} bytes skipped: a chunk whose "
                     "opcode is damaged?",
                 )
-            for cid, log_time, _, _ in items:
-                self.counts[cid] = self.counts.get(cid, 0) + 1
-                first = log_time if first is None else min(first, log_time)
-                last = log_time if last is None else max(last, log_time)
-                total += 1
+            if items.stamps.size:
+                low, high = int(items.stamps.min()), int(items.stamps.max())
+                first = low if first is None else min(first, low)
+                last = high if last is None else max(last, high)
+            total += items.stamps.size
+            ids, counts = np.unique(items.ids, return_counts=True)
+            for cid, count in zip(ids.tolist(), counts.tolist(), strict=True):
+                self.counts[cid] = self.counts.get(cid, 0) + count
             offset = end
         self._finish_channels()
         if broke:
@@ -321,8 +334,8 @@ class McapFile:
     # -- chunks and messages -------------------------------------------------------------
 
     def _chunk(
-        self, offset: int, content: bytes, register: bool
-    ) -> tuple[bytes, list[_Item]] | None:
+        self, offset: int, content: bytes | memoryview, register: bool
+    ) -> tuple[bytes, ChunkMessages] | None:
         """Decompressed records and message positions of a chunk; None when damaged."""
         where = self._where(offset, "chunk")
         try:
@@ -341,7 +354,8 @@ class McapFile:
                 self.damage.unchecked.add(offset)
             elif (actual := zlib.crc32(data)) != crc:
                 raise ChunkDamage(f"CRC mismatch: stored {crc:#010x}, computed {actual:#010x}")
-            return data, self._inner(data, register)
+            items = mcap_chunk_messages(data)  # None unless all are messages: none to register
+            return data, ChunkMessages.of(self._inner(data, register)) if items is None else items
         except ChunkDamage as err:
             self.damage.chunk("MCAP chunk", offset, str(err))
             return None
@@ -349,36 +363,67 @@ class McapFile:
     def _inner(self, data: bytes, register: bool) -> list[_Item]:
         """Message positions in decompressed chunk records (schemas/channels registered).
 
+        A well-formed message record is read by one ``unpack_from`` (the hot loop); any
+        other record, or a message record :meth:`_record` would refuse, goes through
+        :meth:`_record`, which gives every error.
+
         Raises:
             ChunkDamage: A record does not fit in the chunk.
         """
         items: list[_Item] = []
+        append = items.append
+        unpack = _MESSAGE_START.unpack_from
         pos, n = 0, len(data)
+        last = n - _MESSAGE_START.size  # a message record's fixed fields fit from here down
         view = memoryview(data)
         while pos < n:
-            if pos + 9 > n:
-                raise ChunkDamage(f"a record header at chunk byte {pos} is cut")
-            opcode, length = _PREFIX.unpack_from(data, pos)
-            start, end = pos + 9, pos + 9 + length
-            if end > n:
-                raise ChunkDamage(f"a record at chunk byte {pos} runs past the chunk")
-            if opcode == _MESSAGE:
-                if length < _MESSAGE_HEAD.size:
-                    raise ChunkDamage(f"a message at chunk byte {pos} is too short")
-                cid, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, start)
-                if log_time > _MAX_NS:
-                    raise ChunkDamage(
-                        f"a message at chunk byte {pos} has log time {log_time} ns, beyond the "
-                        "int64 range"
-                    )
-                items.append((cid, log_time, start + _MESSAGE_HEAD.size, end))
-            elif register and opcode in {_SCHEMA, _CHANNEL}:
-                try:
-                    self._register(opcode, view[start:end])
-                except _Short as err:
-                    raise ChunkDamage(f"malformed record at chunk byte {pos} ({err})") from err
-            pos = end
+            if pos <= last:
+                opcode, length, cid, _, log_time = unpack(data, pos)
+                end = pos + 9 + length
+                if (
+                    opcode == _MESSAGE
+                    and length >= _MESSAGE_HEAD.size
+                    and end <= n
+                    and log_time <= _MAX_NS
+                ):
+                    append((cid, log_time, pos + _DATA_AT, end))
+                    pos = end
+                    continue
+            pos = self._record(data, view, pos, items, register)
         return items
+
+    def _record(
+        self, data: bytes, view: memoryview, pos: int, items: list[_Item], register: bool
+    ) -> int:
+        """Read the chunk record at ``pos`` (message positions into ``items``); its end.
+
+        Raises:
+            ChunkDamage: The record does not fit in the chunk or is malformed.
+        """
+        n = len(data)
+        if pos + 9 > n:
+            raise ChunkDamage(f"a record header at chunk byte {pos} is cut")
+        opcode, length = _PREFIX.unpack_from(data, pos)
+        start: int = pos + 9
+        end: int = start + length
+        if end > n:
+            raise ChunkDamage(f"a record at chunk byte {pos} runs past the chunk")
+        if opcode == _MESSAGE:
+            if length < _MESSAGE_HEAD.size:
+                raise ChunkDamage(f"a message at chunk byte {pos} is too short")
+            cid, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, start)
+            if log_time > _MAX_NS:
+                raise ChunkDamage(
+                    f"a message at chunk byte {pos} has log time {log_time} ns, beyond the "
+                    "int64 range"
+                )
+            items.append((cid, log_time, start + _MESSAGE_HEAD.size, end))
+        elif register and opcode in {_SCHEMA, _CHANNEL}:
+            try:
+                self._register(opcode, view[start:end])
+            except _Short as err:
+                raise ChunkDamage(f"malformed record at chunk byte {pos} ({err})") from err
+        return end
 
     def messages(self, wanted: Collection[int]) -> Iterator[tuple[int, int, bytes]]:
         """``(channel id, log time ns, data)`` of the wanted channels, in file order.
@@ -386,6 +431,7 @@ class McapFile:
         Raises:
             LogFormatError: The file changed while read, or (strict) a damaged chunk.
         """
+        chosen = np.fromiter(wanted, dtype=np.int64, count=len(wanted))
         for block in self.blocks:
             if block.channels is not None and block.channels.isdisjoint(wanted):
                 continue
@@ -398,10 +444,18 @@ class McapFile:
                 cid, _, log_time, _ = _MESSAGE_HEAD.unpack_from(raw, 9)
                 yield cid, log_time, raw[9 + _MESSAGE_HEAD.size :]
                 continue
-            found = self._chunk(block.offset, raw[9:], register=False)
+            found = self._chunk(block.offset, memoryview(raw)[9:], register=False)
             if found is None:
                 continue
             data, items = found
-            for cid, log_time, start, end in items:
-                if cid in wanted:
-                    yield cid, log_time, data[start:end]
+            keep = np.isin(items.ids, chosen)
+            if not keep.all():
+                items = ChunkMessages(*(column[keep] for column in items))
+            for cid, log_time, start, end in zip(
+                items.ids.tolist(),
+                items.stamps.tolist(),
+                items.starts.tolist(),
+                items.ends.tolist(),
+                strict=True,
+            ):
+                yield cid, log_time, data[start:end]

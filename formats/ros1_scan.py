@@ -13,6 +13,14 @@ says how much it holds (or, strict, the bag is refused). Chunks are decompressed
 :class:`~formats.limits.ReadLimits` before anything is read. ROS 1 bags store no checksums,
 so a chunk is known damaged only when it fails to decompress or its records do not fit.
 Messages come in file order.
+
+Chunks are parsed in bulk: a chunk made only of message records whose headers all have the
+same 38-byte layout (``op``, ``conn`` and ``time`` in one order, as rosbag and rosbags write
+them) is read by one regular-expression pass and a few numpy operations
+(:func:`formats.chunk_records.ros1_chunk_messages`), which also prove that those records
+tile the chunk as the record-by-record parse reads it; any other chunk (connection records
+inside it, other layouts, damage) is parsed record by record (:meth:`Ros1Bag._inner`), the
+reference and the source of every error message.
 """
 
 from __future__ import annotations
@@ -22,6 +30,9 @@ from collections.abc import Collection, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, BinaryIO
 
+import numpy as np
+
+from formats.chunk_records import ChunkMessages, ros1_chunk_messages
 from formats.errors import LogFormatError
 from formats.limits import ChunkDamage, Damage, ReadLimits, inflate
 from formats.msgdefs import MessageDefinition
@@ -274,12 +285,12 @@ class Ros1Bag:
                 op = _op(record.fields)
             except _Malformed as err:
                 raise LogFormatError(f"{self._where(offset)}: malformed ({err})") from err
-            items: list[_Item] = []
+            items = ChunkMessages.of([])
             if op == _CHUNK:
                 found = self._chunk(record, register=True)
                 if found is not None:
                     items = found[1]
-                    self._blocks.append((offset, frozenset(i[0] for i in items)))
+                    self._blocks.append((offset, frozenset(np.unique(items.ids).tolist())))
             elif op == _CONNECTION:
                 try:
                     self._connection(record.fields, self._data(record))
@@ -287,12 +298,14 @@ class Ros1Bag:
                     raise LogFormatError(f"{self._where(offset)}: malformed ({err})") from err
             elif op == _MSGDATA:
                 raise LogFormatError(f"{self._where(offset)}: message data outside a chunk")
-            for _, stamp, _, _ in items:
-                first = stamp if first is None else min(first, stamp)
-                last = stamp if last is None else max(last, stamp)
-            total += len(items)
-            for item in items:
-                self._counts[item[0]] = self._counts.get(item[0], 0) + 1
+            if items.stamps.size:
+                low, high = int(items.stamps.min()), int(items.stamps.max())
+                first = low if first is None else min(first, low)
+                last = high if last is None else max(last, high)
+            total += items.stamps.size
+            ids, counts = np.unique(items.ids, return_counts=True)
+            for cid, count in zip(ids.tolist(), counts.tolist(), strict=True):
+                self._counts[cid] = self._counts.get(cid, 0) + count
             offset = record.end
         if not broke and not self._start <= self.index_pos <= offset:
             broke = f"at byte {offset} (its index is missing: the recorder did not close it)"
@@ -304,7 +317,7 @@ class Ros1Bag:
 
     # -- chunks and messages -------------------------------------------------------------
 
-    def _chunk(self, record: _Record, register: bool) -> tuple[bytes, list[_Item]] | None:
+    def _chunk(self, record: _Record, register: bool) -> tuple[bytes, ChunkMessages] | None:
         """Decompressed records and message positions of a chunk; None when damaged."""
         where = self._where(record.offset, "chunk")
         try:
@@ -314,7 +327,8 @@ class Ros1Bag:
             except (KeyError, _Malformed) as err:
                 raise ChunkDamage(f"bad chunk header ({err})") from err
             data = inflate(self._data(record), compression, size, self.limits, where)
-            return data, self._inner(data, register)
+            items = ros1_chunk_messages(data)
+            return data, ChunkMessages.of(self._inner(data, register)) if items is None else items
         except ChunkDamage as err:
             self.damage.chunk("ROS 1 bag chunk", record.offset, str(err))
             return None
@@ -359,6 +373,7 @@ class Ros1Bag:
             LogFormatError: The file changed while read, or (strict) a damaged chunk.
         """
         by_id = {c.id: c for c in connections or self.connections}
+        wanted = np.fromiter(by_id, dtype=np.int64, count=len(by_id))
         for offset, ids in self._blocks:
             if ids.isdisjoint(by_id) or offset in self.damage.dropped:
                 continue
@@ -369,7 +384,14 @@ class Ros1Bag:
             if found is None:
                 continue
             data, items = found
-            for cid, stamp, start, end in items:
-                con = by_id.get(cid)
-                if con is not None:
-                    yield con, stamp, data[start:end]
+            keep = np.isin(items.ids, wanted)
+            if not keep.all():
+                items = ChunkMessages(*(column[keep] for column in items))
+            for cid, stamp, start, end in zip(
+                items.ids.tolist(),
+                items.stamps.tolist(),
+                items.starts.tolist(),
+                items.ends.tolist(),
+                strict=True,
+            ):
+                yield by_id[cid], stamp, data[start:end]

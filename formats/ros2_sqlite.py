@@ -21,6 +21,7 @@
 from __future__ import annotations
 
 import heapq
+import itertools
 import shutil
 import sqlite3
 import tempfile
@@ -29,6 +30,7 @@ from collections.abc import Callable, Collection, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 from urllib.parse import quote
 
 import numpy as np
@@ -74,6 +76,9 @@ def _connect(db: Path, query: str) -> sqlite3.Connection:
     return sqlite3.connect(f"file:{quote(str(db.absolute()))}?{query}", uri=True)
 
 
+_FETCH_ROWS = 4096
+"""Rows fetched from sqlite at a time."""
+
 _Row = tuple[int, int, int, str, bytes]
 """(timestamp ns, file index, row id, topic, data): ordered by time, then file and row."""
 
@@ -88,6 +93,7 @@ class _Storage:
         self.definitions: dict[str, MessageDefinition] = {}
         self.hashes: dict[int, str] = {}
         self.counts: dict[int, int] = {}
+        self.odd: set[int] = set()  # topics with a row whose time or data has another type
         problem = header_problem(db)
         source, query = db, "mode=ro&immutable=1"
         self.side = _side_files(db)
@@ -121,11 +127,12 @@ class _Storage:
         self._definitions()
         if problem is None:
             try:  # every table page (row counts) and, stepped in C, the time order read
-                self.counts = dict(
-                    self.connection.execute(
-                        "SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"
-                    ).fetchall()
-                )
+                tally = self.connection.execute(
+                    "SELECT topic_id, COUNT(*), TOTAL(typeof(timestamp) != 'integer' "
+                    "OR typeof(data) != 'blob') FROM messages GROUP BY topic_id"
+                ).fetchall()
+                self.counts = {tid: count for tid, count, _ in tally}
+                self.odd = {tid for tid, _, odd in tally if odd}
                 self.connection.execute(
                     "SELECT timestamp FROM messages ORDER BY timestamp, rowid LIMIT 1 OFFSET ?",
                     (2**62,),
@@ -239,11 +246,29 @@ class _Storage:
 
     def rows(self, names: Collection[str]) -> Iterator[_Row]:
         """Messages of the topics ``names``, in time order."""
+        for block in self.blocks(names):
+            for stamp, rowid, tid, data in block:
+                yield stamp, self.index, rowid, self.topics[tid][0], data
+
+    def blocks(self, names: Collection[str]) -> Iterator[list[tuple[int, int, int, bytes]]]:
+        """Messages of the topics ``names`` in time order, in blocks of rows.
+
+        Each row is ``(timestamp ns, row id, topic id, data)``; one query reads them all
+        (only those topics' rows, in ``(timestamp, rowid)`` order), fetched
+        :data:`_FETCH_ROWS` at a time. Rows are checked one by one only on topics whose
+        rows, counted when the file was opened, include one whose time is not an integer
+        or whose data is not a blob.
+
+        Raises:
+            LogFormatError: A row without a data blob, or a failed read.
+        """
         ids = [tid for tid, (name, _, _) in self.topics.items() if name in names]
         if not ids:
             return
         if self.recovered is not None:
-            yield from self._recovered_rows(self.recovered, ids)
+            rows = self._recovered_rows(self.recovered, ids)
+            while block := list(itertools.islice(rows, _FETCH_ROWS)):
+                yield block
             return
         marks = ", ".join("?" * len(ids))
         query = (
@@ -251,22 +276,28 @@ class _Storage:
             f"WHERE topic_id IN ({marks}) ORDER BY timestamp, rowid"
         )
         try:
-            for stamp, rowid, tid, data in self.connection.execute(query, ids):
-                if not isinstance(data, bytes):
-                    raise LogFormatError(f"{self.db}: message row {rowid} has no data blob")
-                yield int(stamp), self.index, int(rowid), self.topics[tid][0], data
+            cursor = self.connection.execute(query, ids)
+            odd = not self.odd.isdisjoint(ids)  # else every row has an integer time and a blob
+            while block := cursor.fetchmany(_FETCH_ROWS):
+                yield [self._checked(row) for row in block] if odd else block
         except sqlite3.DatabaseError as err:
             raise LogFormatError(
                 f"{self.db}: damaged sqlite database, reading its messages failed ({err})"
             ) from err
 
-    def _recovered_rows(self, scan: LeafScan, ids: list[int]) -> Iterator[_Row]:
+    def _checked(self, row: tuple[Any, int, int, Any]) -> tuple[int, int, int, bytes]:
+        """A row whose data is not a blob (refused) or whose timestamp is not an integer."""
+        stamp, rowid, tid, data = row
+        if not isinstance(data, bytes):
+            raise LogFormatError(f"{self.db}: message row {rowid} has no data blob")
+        return int(stamp), rowid, tid, data
+
+    def _recovered_rows(
+        self, scan: LeafScan, ids: list[int]
+    ) -> Iterator[tuple[int, int, int, bytes]]:
         try:
             with self.db.open("rb") as stream:
-                for stamp, rowid, tid, data in read_rows(
-                    stream, self.db.stat().st_size, scan, ids
-                ):
-                    yield stamp, self.index, rowid, self.topics[tid][0], data
+                yield from read_rows(stream, self.db.stat().st_size, scan, ids)
         except (OSError, ValueError) as err:
             raise LogFormatError(
                 f"{self.db}: damaged sqlite database, a recovered row cannot be read again "
@@ -328,9 +359,17 @@ class SqliteBag:
         require_cdr(self.path, chosen)
         by_name = {c.topic: c for c in self.connections}
         names = {c.topic for c in chosen}
+        inflate = self._inflate
+        if len(self._storages) == 1:  # one file: its rows in order, no merge
+            storage = self._storages[0]
+            by_id = {tid: by_name[name] for tid, (name, _, _) in storage.topics.items()}
+            for block in storage.blocks(names):
+                for stamp, _, tid, data in block:
+                    yield by_id[tid], stamp, data if inflate is None else inflate(data)
+            return
         streams = [storage.rows(names) for storage in self._storages]
         for stamp, _, _, topic, data in heapq.merge(*streams):
-            yield by_name[topic], stamp, data if self._inflate is None else self._inflate(data)
+            yield by_name[topic], stamp, data if inflate is None else inflate(data)
 
 
 @contextmanager
