@@ -1,0 +1,132 @@
+"""Reference implementation of the variant-axis closed loop: numpy, vectorised over variants.
+
+A Python loop over the control steps; every step is a handful of numpy operations on
+``(V, 2)`` arrays, in the order of :func:`replay.cross_coupling.cross_coupling_step`,
+:func:`replay.conventional.conventional_step` and :func:`replay.plant.plant_step`, so a single
+variant reproduces those functions' floating-point results. See :mod:`replay.closed_loop`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from replay._types import FloatArray
+from replay.closed_loop_types import (
+    ControllerKind,
+    LoopDrive,
+    LoopNoise,
+    LoopRun,
+    LoopSpec,
+    LoopVariants,
+)
+
+__all__ = ["run_plain"]
+
+
+def _counts(angle: FloatArray, spec: LoopSpec) -> FloatArray:
+    raw = angle * spec.counts_per_rad
+    return np.floor(raw) if spec.quantize else raw
+
+
+def run_plain(
+    spec: LoopSpec, drive: LoopDrive, variants: LoopVariants, noise: LoopNoise | None
+) -> LoopRun:
+    """Run every variant through the same commands (numpy reference).
+
+    Args:
+        spec: Shared settings.
+        drive: Per-step commands, gains and restarts (``T`` steps).
+        variants: Per-variant gains and true robot (``V`` rows).
+        noise: Plant noise of shape ``(V, T)``, or None for none.
+
+    Returns:
+        The states of every variant (see :class:`replay.closed_loop_types.LoopRun`).
+    """
+    n_var, steps = variants.count, drive.steps
+    period = spec.period
+    kind = spec.controller
+    ka = variants.ka[:, None]
+    kp, ki, comp = variants.kp, variants.ki, variants.compensation
+    kb, tau, friction = variants.motor_gain, variants.time_constant, variants.friction
+    diameter, wheelbase = variants.wheel_diameter, variants.wheelbase
+    half_diameter = 0.5 * diameter
+    decay = variants.decay(period)
+    model = spec.orientation_error
+    rows = np.arange(n_var)
+
+    counts_out = np.empty((n_var, steps + 1, 2))
+    pose_out = np.empty((n_var, steps + 1, 3))
+    rate_out = np.empty((n_var, steps + 1, 2))
+    angle_out = np.empty((n_var, steps + 1, 2))
+    u_out = np.empty((n_var, steps, 2))
+
+    rate = np.zeros((n_var, 2))
+    angle = np.zeros((n_var, 2))
+    pose = np.tile(np.asarray(spec.start_pose, dtype=np.float64), (n_var, 1))
+    counts = _counts(angle, spec)
+    previous = counts
+    coupled = np.zeros(n_var)
+    integral = np.zeros(n_var)
+    counts_out[:, 0], pose_out[:, 0], rate_out[:, 0], angle_out[:, 0] = counts, pose, rate, angle
+
+    for k in range(steps):
+        # Drive controller (replay.conventional / replay.cross_coupling).
+        if drive.reset[k] and kind is not ControllerKind.CONVENTIONAL:
+            previous, coupled, integral = counts, np.zeros(n_var), np.zeros(n_var)
+        rates = (counts - previous) / period
+        u = ka * (drive.commands[k] - rates)
+        if kind is not ControllerKind.CONVENTIONAL:
+            c = drive.gains[k] * comp
+            increments = counts - previous
+            coupled = coupled + c[:, 0] * increments[:, 0] - c[:, 1] * increments[:, 1]
+            if kind is ControllerKind.POSITION:
+                eps = coupled
+            else:
+                eps = c[:, 0] * rates[:, 0] - c[:, 1] * rates[:, 1]
+            integral = integral + eps * period
+            delta = kp * eps + ki * integral
+            u = u + np.stack([-np.sign(c[:, 0]) * delta, np.sign(c[:, 1]) * delta], axis=-1)
+        previous = counts
+        u_out[:, k] = u
+
+        # Plant (replay.plant.plant_step, with the simulator's slip rule).
+        target = kb * np.sign(u) * np.maximum(np.abs(u) - friction, 0.0)
+        offset = rate - target
+        dphi = target * period + offset * tau * (1.0 - decay)
+        travel = half_diameter * dphi
+        if noise is not None:
+            speed = 0.25 * np.abs(diameter[:, 0] * rate[:, 0] + diameter[:, 1] * rate[:, 1])
+            event = (variants.slip_rate > 0) & (
+                noise.slip_draw[:, k] < variants.slip_rate * speed * period
+            )
+            slip = np.zeros((n_var, 2))
+            slip[rows[event], noise.slip_wheel[event, k]] = noise.slip_amount[event, k]
+            travel = travel * (1.0 - slip) / (1.0 + noise.roughness[:, k])
+        rate = target + offset * decay
+        centre = 0.5 * (travel[:, 0] + travel[:, 1])
+        dtheta = (travel[:, 1] - travel[:, 0]) / wheelbase + variants.misalignment * centre
+        if model is not None:
+            dtheta = dtheta + model.heading_error(travel[:, 0], travel[:, 1])
+        mid = pose[:, 2] + 0.5 * dtheta
+        pose = np.stack(
+            [
+                pose[:, 0] + centre * np.cos(mid),
+                pose[:, 1] + centre * np.sin(mid),
+                pose[:, 2] + dtheta,
+            ],
+            axis=-1,
+        )
+        angle = angle + dphi
+        counts = _counts(angle, spec)
+        counts_out[:, k + 1], pose_out[:, k + 1] = counts, pose
+        rate_out[:, k + 1], angle_out[:, k + 1] = rate, angle
+
+    return LoopRun(
+        counts=counts_out,
+        pose=pose_out,
+        wheel_rate=rate_out,
+        wheel_angle=angle_out,
+        drive_input=u_out,
+        coupled_error=coupled,
+        coupled_integral=integral,
+    )
