@@ -143,7 +143,9 @@ def measure(repeats: int = 5) -> list[dict[str, object]]:
         drive, variants = _drive(config, steps), _variants(config, count)
         noise = draw_noise(config, count, steps, rng)
         assert noise is not None
-        seconds = _median(lambda: _per_step_python(config, drive, variants, noise), repeats)
+        seconds = _median(
+            lambda d=drive, v=variants, n=noise: _per_step_python(config, d, v, n), repeats
+        )
         baseline[count] = count * steps / seconds
 
     backends = ["plain"] + (["numba"] if numba_available() else [])
@@ -155,7 +157,8 @@ def measure(repeats: int = 5) -> list[dict[str, object]]:
             noise = draw_noise(config, count, steps, rng)
             run_closed_loop(spec, drive, variants, noise, backend=backend)  # load / compile
             seconds = _median(
-                lambda: run_closed_loop(spec, drive, variants, noise, backend=backend), repeats
+                lambda d=drive, v=variants, n=noise, b=backend: run_closed_loop(spec, d, v, n, b),
+                repeats,
             )
             if backend == "numba":
                 fast_time[count] = seconds

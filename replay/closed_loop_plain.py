@@ -52,7 +52,6 @@ def run_plain(
     half_diameter = 0.5 * diameter
     decay = variants.decay(period)
     model = spec.orientation_error
-    rows = np.arange(n_var)
 
     counts_out = np.empty((n_var, steps + 1, 2))
     pose_out = np.empty((n_var, steps + 1, 3))
@@ -62,22 +61,31 @@ def run_plain(
 
     rate = np.zeros((n_var, 2))
     angle = np.zeros((n_var, 2))
-    pose = np.tile(np.asarray(spec.start_pose, dtype=np.float64), (n_var, 1))
+    pose_out[:, 0] = np.asarray(spec.start_pose, dtype=np.float64)
+    x, y, theta = (pose_out[:, 0, i] for i in range(3))
     counts = _counts(angle, spec)
     previous = counts
     coupled = np.zeros(n_var)
     integral = np.zeros(n_var)
-    counts_out[:, 0], pose_out[:, 0], rate_out[:, 0], angle_out[:, 0] = counts, pose, rate, angle
+    counts_out[:, 0], rate_out[:, 0], angle_out[:, 0] = counts, rate, angle
+    coupling = kind is not ControllerKind.CONVENTIONAL
+    flip = np.array([-1.0, 1.0])  # -sign(c^L) delta on the left, +sign(c^R) delta on the right
+    relief = 1.0 - decay
+    if noise is not None:  # step-major copies: one contiguous row per step
+        draw, amount = noise.slip_draw.T.copy(), noise.slip_amount.T.copy()
+        on_left = (noise.slip_wheel == 0).T.copy()
+        rough = 1.0 + noise.roughness.transpose(1, 0, 2)
+        slips = variants.slip_rate > 0
 
     for k in range(steps):
         # Drive controller (replay.conventional / replay.cross_coupling).
-        if drive.reset[k] and kind is not ControllerKind.CONVENTIONAL:
+        if coupling and drive.reset[k]:
             previous, coupled, integral = counts, np.zeros(n_var), np.zeros(n_var)
-        rates = (counts - previous) / period
+        increments = counts - previous
+        rates = increments / period
         u = ka * (drive.commands[k] - rates)
-        if kind is not ControllerKind.CONVENTIONAL:
+        if coupling:
             c = drive.gains[k] * comp
-            increments = counts - previous
             coupled = coupled + c[:, 0] * increments[:, 0] - c[:, 1] * increments[:, 1]
             if kind is ControllerKind.POSITION:
                 eps = coupled
@@ -85,41 +93,35 @@ def run_plain(
                 eps = c[:, 0] * rates[:, 0] - c[:, 1] * rates[:, 1]
             integral = integral + eps * period
             delta = kp * eps + ki * integral
-            u = u + np.stack([-np.sign(c[:, 0]) * delta, np.sign(c[:, 1]) * delta], axis=-1)
+            u = u + (np.sign(c) * flip) * delta[:, None]
         previous = counts
         u_out[:, k] = u
 
         # Plant (replay.plant.plant_step, with the simulator's slip rule).
         target = kb * np.sign(u) * np.maximum(np.abs(u) - friction, 0.0)
         offset = rate - target
-        dphi = target * period + offset * tau * (1.0 - decay)
+        dphi = target * period + offset * tau * relief
         travel = half_diameter * dphi
         if noise is not None:
             speed = 0.25 * np.abs(diameter[:, 0] * rate[:, 0] + diameter[:, 1] * rate[:, 1])
-            event = (variants.slip_rate > 0) & (
-                noise.slip_draw[:, k] < variants.slip_rate * speed * period
-            )
-            slip = np.zeros((n_var, 2))
-            slip[rows[event], noise.slip_wheel[event, k]] = noise.slip_amount[event, k]
-            travel = travel * (1.0 - slip) / (1.0 + noise.roughness[:, k])
+            event = slips & (draw[k] < variants.slip_rate * speed * period)
+            lost = np.where(event, amount[k], 0.0)
+            left = on_left[k]
+            slip = np.stack([np.where(left, lost, 0.0), np.where(left, 0.0, lost)], axis=-1)
+            travel = travel * (1.0 - slip) / rough[k]
         rate = target + offset * decay
         centre = 0.5 * (travel[:, 0] + travel[:, 1])
         dtheta = (travel[:, 1] - travel[:, 0]) / wheelbase + variants.misalignment * centre
         if model is not None:
             dtheta = dtheta + model.heading_error(travel[:, 0], travel[:, 1])
-        mid = pose[:, 2] + 0.5 * dtheta
-        pose = np.stack(
-            [
-                pose[:, 0] + centre * np.cos(mid),
-                pose[:, 1] + centre * np.sin(mid),
-                pose[:, 2] + dtheta,
-            ],
-            axis=-1,
-        )
+        mid = theta + 0.5 * dtheta
+        x = x + centre * np.cos(mid)
+        y = y + centre * np.sin(mid)
+        theta = theta + dtheta
         angle = angle + dphi
         counts = _counts(angle, spec)
-        counts_out[:, k + 1], pose_out[:, k + 1] = counts, pose
-        rate_out[:, k + 1], angle_out[:, k + 1] = rate, angle
+        counts_out[:, k + 1], rate_out[:, k + 1], angle_out[:, k + 1] = counts, rate, angle
+        pose_out[:, k + 1, 0], pose_out[:, k + 1, 1], pose_out[:, k + 1, 2] = x, y, theta
 
     return LoopRun(
         counts=counts_out,

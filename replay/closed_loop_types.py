@@ -60,7 +60,7 @@ class LoopSpec:
         return self.counts_per_rev / (2.0 * math.pi)
 
 
-def _column(name: str, value: ArrayLike, n: int) -> FloatArray:
+def _column(value: ArrayLike, n: int) -> FloatArray:
     out = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,))
     return np.ascontiguousarray(out)
 
@@ -108,7 +108,7 @@ class LoopVariants:
         """Broadcast every field to the variant count and check the signs."""
         n = np.asarray(self.ka).size
         for name in ("ka", "kp", "ki", "wheelbase", "misalignment", "slip_rate"):
-            object.__setattr__(self, name, _column(name, getattr(self, name), n))
+            object.__setattr__(self, name, _column(getattr(self, name), n))
         for name in ("compensation", "wheel_diameter", "motor_gain", "time_constant", "friction"):
             object.__setattr__(self, name, _pairs(name, getattr(self, name), n))
         if n == 0 or np.any(self.time_constant <= 0) or np.any(self.wheelbase <= 0):
@@ -122,7 +122,7 @@ class LoopVariants:
         return int(self.ka.size)
 
     def decay(self, period: float) -> FloatArray:
-        """Per-period decay ``exp(-T / tau)`` of each drive, shape ``(V, 2)``, as the plant has it."""
+        """Per-period decay ``exp(-T / tau)`` of each drive, shape ``(V, 2)`` (as the plant)."""
         return np.asarray(np.exp(-period / self.time_constant), dtype=np.float64)
 
 

@@ -15,8 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-import replay.scenarios as scenarios
-import replay.simulator as simulator
+from replay import scenarios, simulator
 from replay.closed_loop import (
     LoopNoise,
     draw_noise,
@@ -127,7 +126,12 @@ SCENARIOS = {
     ),
     "velocity-coupling": (
         "wall",
-        {"seed": 8, "wall": wall_config(1.004, coupling=CouplingConfig(kp=0.001, ki=0.094, coupled_on="velocity"))},
+        {
+            "seed": 8,
+            "wall": wall_config(
+                1.004, coupling=CouplingConfig(kp=0.001, ki=0.094, coupled_on="velocity")
+            ),
+        },
     ),
 }
 
@@ -160,9 +164,7 @@ def test_kernel_reproduces_the_simulator_per_step_loop(
         np.testing.assert_array_equal(out.counts[0], result.counts)
         np.testing.assert_allclose(out.pose[0], result.pose, rtol=0, atol=ATOL)
         np.testing.assert_allclose(out.wheel_angle[0], result.encoder_angle, rtol=0, atol=ATOL)
-        np.testing.assert_allclose(
-            out.drive_input[0], result.drive_input[:-1], rtol=0, atol=ATOL
-        )
+        np.testing.assert_allclose(out.drive_input[0], result.drive_input[:-1], rtol=0, atol=ATOL)
 
 
 def test_the_scenarios_exercise_what_the_kernel_must_model(
@@ -207,7 +209,9 @@ def test_numba_and_numpy_agree_over_variants(recorded: dict[str, list[_Run]], na
     for run in recorded[name]:
         config = replace(
             run.result.config,
-            plant=replace(run.result.config.plant, slip_rate=1.0, slip_fraction=0.4, roughness=0.02),
+            plant=replace(
+                run.result.config.plant, slip_rate=1.0, slip_fraction=0.4, roughness=0.02
+            ),
         )
         drive = drive_from_result(run.result)
         variants = _variants(config, 5, rng)
