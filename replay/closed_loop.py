@@ -33,6 +33,7 @@ from replay.closed_loop_types import (
     LoopNoise,
     LoopRun,
     LoopSpec,
+    LoopState,
     LoopVariants,
 )
 from replay.errors import ConfigError
@@ -45,6 +46,7 @@ __all__ = [
     "LoopNoise",
     "LoopRun",
     "LoopSpec",
+    "LoopState",
     "LoopVariants",
     "draw_noise",
     "drive_from_result",
@@ -154,6 +156,7 @@ def run_closed_loop(
     variants: LoopVariants,
     noise: LoopNoise | None = None,
     backend: Backend = "auto",
+    start: LoopState | None = None,
 ) -> LoopRun:
     """Run every variant through the same commands.
 
@@ -164,6 +167,8 @@ def run_closed_loop(
         noise: Plant noise of shape ``(V, T)`` drawn beforehand, or None for none.
         backend: ``plain`` (numpy reference), ``numba`` (compiled; needs the extra ``fast``)
             or ``auto`` (numba when installed). numba is imported only here.
+        start: State before the first step (a previous run's ``final`` resumes it exactly);
+            default at rest at the spec's start pose.
 
     Returns:
         The states of every variant.
@@ -176,11 +181,15 @@ def run_closed_loop(
             f"noise has shape {noise.slip_draw.shape}, "
             f"needs ({variants.count}, {drive.steps}) (variants, steps)"
         )
+    if start is None:
+        start = LoopState.at_rest(spec, variants.count)
+    elif start.count != variants.count:
+        raise ConfigError(f"start state has {start.count} variants, needs {variants.count}")
     use_numba = backend == "numba" or (backend == "auto" and numba_available())
     if use_numba:
         if not numba_available():
             raise ConfigError("the numba backend needs the extra 'fast' (pip install numba)")
         from replay.closed_loop_numba import run_numba  # noqa: PLC0415 - numba only here
 
-        return run_numba(spec, drive, variants, noise)
-    return run_plain(spec, drive, variants, noise)
+        return run_numba(spec, drive, variants, noise, start)
+    return run_plain(spec, drive, variants, noise, start)

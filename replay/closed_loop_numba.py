@@ -21,7 +21,14 @@ from typing import Any
 import numpy as np
 
 from replay._types import BoolArray, FloatArray, IntArray
-from replay.closed_loop_types import LoopDrive, LoopNoise, LoopRun, LoopSpec, LoopVariants
+from replay.closed_loop_types import (
+    LoopDrive,
+    LoopNoise,
+    LoopRun,
+    LoopSpec,
+    LoopState,
+    LoopVariants,
+)
 
 __all__ = ["run_numba"]
 
@@ -51,6 +58,7 @@ def _loop(
     slip_amount: FloatArray,
     roughness: FloatArray,
     has_noise: bool,
+    start: FloatArray,
     counts_out: FloatArray,
     pose_out: FloatArray,
     rate_out: FloatArray,
@@ -72,18 +80,17 @@ def _loop(
         f_l, f_r = pairs[v, 4, 0], pairs[v, 4, 1]
         decay_l, decay_r = pairs[v, 5, 0], pairs[v, 5, 1]
         hd_l, hd_r = 0.5 * d_l, 0.5 * d_r
-        w_l = w_r = 0.0
-        phi_l = phi_r = 0.0
-        x, y, theta = pose_out[v, 0, 0], pose_out[v, 0, 1], pose_out[v, 0, 2]
+        w_l, w_r, phi_l, phi_r = start[v, 0], start[v, 1], start[v, 2], start[v, 3]
+        x, y, theta = start[v, 4], start[v, 5], start[v, 6]
+        prev_l, prev_r, coupled, integral = start[v, 7], start[v, 8], start[v, 9], start[v, 10]
         n_l = phi_l * counts_per_rad
         n_r = phi_r * counts_per_rad
         if quantize:
             n_l, n_r = np.floor(n_l), np.floor(n_r)
-        prev_l, prev_r = n_l, n_r
-        coupled = integral = 0.0
         counts_out[v, 0, 0], counts_out[v, 0, 1] = n_l, n_r
-        rate_out[v, 0, 0] = rate_out[v, 0, 1] = 0.0
-        angle_out[v, 0, 0] = angle_out[v, 0, 1] = 0.0
+        pose_out[v, 0, 0], pose_out[v, 0, 1], pose_out[v, 0, 2] = x, y, theta
+        rate_out[v, 0, 0], rate_out[v, 0, 1] = w_l, w_r
+        angle_out[v, 0, 0], angle_out[v, 0, 1] = phi_l, phi_r
         for k in range(steps):
             if reset[k] and kind != 0:
                 prev_l, prev_r = n_l, n_r
@@ -141,7 +148,8 @@ def _loop(
             pose_out[v, k + 1, 0], pose_out[v, k + 1, 1], pose_out[v, k + 1, 2] = x, y, theta
             rate_out[v, k + 1, 0], rate_out[v, k + 1, 1] = w_l, w_r
             angle_out[v, k + 1, 0], angle_out[v, k + 1, 1] = phi_l, phi_r
-        final[v, 0], final[v, 1] = coupled, integral
+        final[v, 0], final[v, 1] = prev_l, prev_r
+        final[v, 2], final[v, 3] = coupled, integral
 
 
 def _compile() -> tuple[Callable[..., Any], Callable[..., None]]:
@@ -154,7 +162,11 @@ _sign_compiled, _kernel = _compile()
 
 
 def run_numba(
-    spec: LoopSpec, drive: LoopDrive, variants: LoopVariants, noise: LoopNoise | None
+    spec: LoopSpec,
+    drive: LoopDrive,
+    variants: LoopVariants,
+    noise: LoopNoise | None,
+    start: LoopState,
 ) -> LoopRun:
     """Run every variant through the same commands (compiled; same contract as the reference).
 
@@ -163,6 +175,7 @@ def run_numba(
         drive: Per-step commands, gains and restarts (``T`` steps).
         variants: Per-variant gains and true robot (``V`` rows).
         noise: Plant noise of shape ``(V, T)``, or None for none.
+        start: State before the first step.
 
     Returns:
         The states of every variant (see :class:`replay.closed_loop_types.LoopRun`).
@@ -206,11 +219,21 @@ def run_numba(
         )
     counts = np.empty((n_var, steps + 1, 2))
     pose = np.empty((n_var, steps + 1, 3))
-    pose[:, 0] = np.asarray(spec.start_pose, dtype=np.float64)
+    initial = np.concatenate(
+        [
+            start.wheel_rate,
+            start.wheel_angle,
+            start.pose,
+            start.previous_counts,
+            start.coupled_error[:, None],
+            start.coupled_integral[:, None],
+        ],
+        axis=1,
+    )
     rate = np.empty((n_var, steps + 1, 2))
     angle = np.empty((n_var, steps + 1, 2))
     u = np.empty((n_var, steps, 2))
-    final = np.empty((n_var, 2))
+    final = np.empty((n_var, 4))
     _kernel(
         int(spec.controller),
         float(spec.period),
@@ -228,6 +251,7 @@ def run_numba(
         amount,
         rough,
         noise is not None,
+        initial,
         counts,
         pose,
         rate,
@@ -241,6 +265,7 @@ def run_numba(
         wheel_rate=rate,
         wheel_angle=angle,
         drive_input=u,
-        coupled_error=final[:, 0].copy(),
-        coupled_integral=final[:, 1].copy(),
+        final=LoopState(
+            rate[:, -1], angle[:, -1], pose[:, -1], final[:, :2], final[:, 2], final[:, 3]
+        ),
     )

@@ -17,6 +17,7 @@ from replay.closed_loop_types import (
     LoopNoise,
     LoopRun,
     LoopSpec,
+    LoopState,
     LoopVariants,
 )
 
@@ -29,7 +30,11 @@ def _counts(angle: FloatArray, spec: LoopSpec) -> FloatArray:
 
 
 def run_plain(
-    spec: LoopSpec, drive: LoopDrive, variants: LoopVariants, noise: LoopNoise | None
+    spec: LoopSpec,
+    drive: LoopDrive,
+    variants: LoopVariants,
+    noise: LoopNoise | None,
+    start: LoopState,
 ) -> LoopRun:
     """Run every variant through the same commands (numpy reference).
 
@@ -38,6 +43,7 @@ def run_plain(
         drive: Per-step commands, gains and restarts (``T`` steps).
         variants: Per-variant gains and true robot (``V`` rows).
         noise: Plant noise of shape ``(V, T)``, or None for none.
+        start: State before the first step.
 
     Returns:
         The states of every variant (see :class:`replay.closed_loop_types.LoopRun`).
@@ -59,14 +65,12 @@ def run_plain(
     angle_out = np.empty((n_var, steps + 1, 2))
     u_out = np.empty((n_var, steps, 2))
 
-    rate = np.zeros((n_var, 2))
-    angle = np.zeros((n_var, 2))
-    pose_out[:, 0] = np.asarray(spec.start_pose, dtype=np.float64)
+    rate, angle = start.wheel_rate, start.wheel_angle
+    pose_out[:, 0] = start.pose
     x, y, theta = (pose_out[:, 0, i] for i in range(3))
     counts = _counts(angle, spec)
-    previous = counts
-    coupled = np.zeros(n_var)
-    integral = np.zeros(n_var)
+    previous = start.previous_counts
+    coupled, integral = start.coupled_error, start.coupled_integral
     counts_out[:, 0], rate_out[:, 0], angle_out[:, 0] = counts, rate, angle
     coupling = kind is not ControllerKind.CONVENTIONAL
     flip = np.array([-1.0, 1.0])  # -sign(c^L) delta on the left, +sign(c^R) delta on the right
@@ -129,6 +133,5 @@ def run_plain(
         wheel_rate=rate_out,
         wheel_angle=angle_out,
         drive_input=u_out,
-        coupled_error=coupled,
-        coupled_integral=integral,
+        final=LoopState(rate, angle, pose_out[:, -1], previous, coupled, integral),
     )

@@ -16,7 +16,15 @@ from replay._types import ArrayLike, BoolArray, FloatArray, IntArray
 from replay.errors import ConfigError
 from replay.plant import OrientationErrorModel
 
-__all__ = ["ControllerKind", "LoopDrive", "LoopNoise", "LoopRun", "LoopSpec", "LoopVariants"]
+__all__ = [
+    "ControllerKind",
+    "LoopDrive",
+    "LoopNoise",
+    "LoopRun",
+    "LoopSpec",
+    "LoopState",
+    "LoopVariants",
+]
 
 
 class ControllerKind(IntEnum):
@@ -200,6 +208,57 @@ class LoopNoise:
 
 
 @dataclass(frozen=True)
+class LoopState:
+    """Where every variant's loop stands between two control steps (to start or resume).
+
+    The encoder counts now follow from the wheel angles (as the plant computes them).
+
+    Attributes:
+        wheel_rate: Wheel rates (rad/s), shape ``(V, 2)``.
+        wheel_angle: Wheel angles (rad), shape ``(V, 2)``.
+        pose: True pose ``(x, y, theta)`` (m, m, rad), shape ``(V, 3)``.
+        previous_counts: Counts the controller saw at its last step, shape ``(V, 2)``.
+        coupled_error: Accumulated position-form coupled error (counts), shape ``(V,)``.
+        coupled_integral: Integral of the coupled error, shape ``(V,)``.
+    """
+
+    wheel_rate: FloatArray
+    wheel_angle: FloatArray
+    pose: FloatArray
+    previous_counts: FloatArray
+    coupled_error: FloatArray
+    coupled_integral: FloatArray
+
+    def __post_init__(self) -> None:
+        """Check that the shapes agree."""
+        n = np.shape(self.pose)[0] if np.ndim(self.pose) == 2 else -1
+        for name, shape in (
+            ("wheel_rate", (n, 2)),
+            ("wheel_angle", (n, 2)),
+            ("pose", (n, 3)),
+            ("previous_counts", (n, 2)),
+            ("coupled_error", (n,)),
+            ("coupled_integral", (n,)),
+        ):
+            value = np.ascontiguousarray(getattr(self, name), dtype=np.float64)
+            if value.shape != shape:
+                raise ConfigError(f"loop state {name} needs shape {shape}, got {value.shape}")
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def at_rest(cls, spec: LoopSpec, count: int) -> LoopState:
+        """``count`` robots at rest at the spec's start pose, wheel angles and errors zero."""
+        zeros = np.zeros((count, 2))
+        pose = np.tile(np.asarray(spec.start_pose, dtype=np.float64), (count, 1))
+        return cls(zeros, zeros, pose, zeros, np.zeros(count), np.zeros(count))
+
+    @property
+    def count(self) -> int:
+        """Number of variants ``V``."""
+        return int(self.pose.shape[0])
+
+
+@dataclass(frozen=True)
 class LoopRun:
     """States of every variant; ``n = T + 1`` samples, the first one the start.
 
@@ -209,8 +268,7 @@ class LoopRun:
         wheel_rate: Wheel rates (rad/s), shape ``(V, n, 2)``.
         wheel_angle: Wheel angles (rad), shape ``(V, n, 2)``.
         drive_input: Drive inputs ``u`` over each step (drive-input units), shape ``(V, T, 2)``.
-        coupled_error: Final accumulated coupled error (counts), shape ``(V,)``.
-        coupled_integral: Final integral of the coupled error, shape ``(V,)``.
+        final: The state after the last step, to resume from.
     """
 
     counts: FloatArray
@@ -218,5 +276,4 @@ class LoopRun:
     wheel_rate: FloatArray
     wheel_angle: FloatArray
     drive_input: FloatArray
-    coupled_error: FloatArray
-    coupled_integral: FloatArray
+    final: LoopState

@@ -9,6 +9,7 @@ wall, a slipping floor, the conventional controller and the velocity-form coupli
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -17,7 +18,9 @@ import pytest
 
 from replay import scenarios, simulator
 from replay.closed_loop import (
+    LoopDrive,
     LoopNoise,
+    LoopState,
     draw_noise,
     drive_from_result,
     numba_available,
@@ -224,9 +227,13 @@ def test_numba_and_numpy_agree_over_variants(recorded: dict[str, list[_Run]], na
             np.testing.assert_allclose(
                 getattr(fast, field), getattr(plain, field), rtol=0, atol=ATOL, err_msg=field
             )
-        for field in ("coupled_error", "coupled_integral"):
+        for field in LoopState.__dataclass_fields__:
             np.testing.assert_allclose(
-                getattr(fast, field), getattr(plain, field), rtol=0, atol=ATOL, err_msg=field
+                getattr(fast.final, field),
+                getattr(plain.final, field),
+                rtol=0,
+                atol=ATOL,
+                err_msg=field,
             )
         # Without noise (the kernel's other branch) as well.
         plain = run_closed_loop(spec, drive, variants, None, backend="plain")
@@ -275,8 +282,6 @@ def test_a_coupling_restart_zeroes_that_steps_measured_rate() -> None:
     commands = np.full((steps, 2), 1000.0)
     reset = np.zeros(steps, dtype=np.bool_)
     reset[30] = True
-    from replay.closed_loop_types import LoopDrive
-
     drive = LoopDrive(commands=commands, gains=np.ones((steps, 2)), reset=reset)
     out = run_closed_loop(
         spec_from_config(config), drive, variants_from_config(config), backend="plain"
@@ -291,8 +296,6 @@ def test_noise_of_the_wrong_shape_and_a_missing_numba_are_refused(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     config = SLIPPY
-    from replay.closed_loop_types import LoopDrive
-
     drive = LoopDrive(commands=np.zeros((10, 2)), gains=np.ones((10, 2)))
     spec, variants = spec_from_config(config), variants_from_config(config, 2)
     noise = draw_noise(config, 2, 9, np.random.default_rng(0))
@@ -305,3 +308,37 @@ def test_noise_of_the_wrong_shape_and_a_missing_numba_are_refused(
     assert out.counts.shape == (2, 11, 2)
     with pytest.raises(ConfigError, match="unknown variant columns"):
         variants_from_config(config, 2, gain=1.0)
+
+
+def _backends() -> list[str]:
+    return ["plain", "numba"] if numba_available() else ["plain"]
+
+
+@pytest.mark.parametrize("backend", _backends())
+def test_a_run_resumed_from_its_final_state_continues_it_exactly(
+    recorded: dict[str, list[_Run]], backend: str
+) -> None:
+    # Split the square (restarts, turns) at every segment change and inside segments.
+    run = recorded["square"][0]
+    config = run.result.config
+    whole = drive_from_result(run.result)
+    noise = run.noise()
+    spec, variants = spec_from_config(config), variants_from_config(config, compensation=1.0)
+    cuts = [0, *np.flatnonzero(whole.reset), 1234, whole.steps]
+    cuts = sorted(set(cuts))
+    state = None
+    counts, poses = [run.result.counts[:1]], [run.result.pose[:1]]
+    for a, b in itertools.pairwise(cuts):
+        part = LoopDrive(whole.commands[a:b], whole.gains[a:b], whole.reset[a:b])
+        part_noise = LoopNoise(
+            noise.slip_draw[:, a:b],
+            noise.slip_wheel[:, a:b],
+            noise.slip_amount[:, a:b],
+            noise.roughness[:, a:b],
+        )
+        out = run_closed_loop(spec, part, variants, part_noise, backend=backend, start=state)
+        state = out.final
+        counts.append(out.counts[0, 1:])
+        poses.append(out.pose[0, 1:])
+    np.testing.assert_array_equal(np.concatenate(counts), run.result.counts)
+    np.testing.assert_allclose(np.concatenate(poses), run.result.pose, rtol=0, atol=ATOL)
