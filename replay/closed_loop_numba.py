@@ -19,6 +19,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from replay._types import BoolArray, FloatArray, IntArray
 from replay.closed_loop_types import (
@@ -154,11 +155,24 @@ def _loop(
 
 def _compile() -> tuple[Callable[..., Any], Callable[..., None]]:
     numba = importlib.import_module("numba")
-    sign = numba.njit(cache=True, inline="always")(_sign)
-    return sign, numba.njit(cache=True, nogil=True)(_loop)
+    try:
+        sign = numba.njit(cache=True, inline="always")(_sign)
+        kernel = numba.njit(cache=True, nogil=True)(_loop)
+    except RuntimeError:  # numba found no writable cache directory: compile per process
+        sign = numba.njit(inline="always")(_sign)
+        kernel = numba.njit(nogil=True)(_loop)
+    return sign, kernel
 
 
 _sign_compiled, _kernel = _compile()
+
+
+def _writable(array: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """The array, C-contiguous and writable (copied only when not).
+
+    Read-only inputs (frozen results) would otherwise compile a second specialisation.
+    """
+    return np.require(array, requirements=["C", "W"])
 
 
 def run_numba(
@@ -212,10 +226,10 @@ def run_numba(
         draw, wheel, amount, rough = empty, np.zeros((1, 1), np.int64), empty, np.zeros((1, 1, 2))
     else:
         draw, wheel, amount, rough = (
-            noise.slip_draw,
-            noise.slip_wheel,
-            noise.slip_amount,
-            noise.roughness,
+            _writable(noise.slip_draw),
+            _writable(noise.slip_wheel),
+            _writable(noise.slip_amount),
+            _writable(noise.roughness),
         )
     counts = np.empty((n_var, steps + 1, 2))
     pose = np.empty((n_var, steps + 1, 3))
@@ -241,9 +255,9 @@ def run_numba(
         bool(spec.quantize),
         coefficients,
         model is not None,
-        drive.commands,
-        drive.gains,
-        drive.reset,
+        _writable(drive.commands),
+        _writable(drive.gains),
+        _writable(drive.reset),
         params,
         pairs,
         draw,

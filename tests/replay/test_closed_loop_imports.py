@@ -70,3 +70,26 @@ def test_the_compiled_loop_imports_numba() -> None:
     if not numba_available():
         pytest.skip("numba is not installed (the extra 'fast')")
     assert _loaded(_RUN.format(backend="auto")) == (0, True)
+
+
+_NO_CACHE = """
+import numba.core.caching as caching
+caching.CacheImpl._locator_classes = []  # as when no cache directory is writable
+import numpy as np
+from replay.closed_loop import run_closed_loop, spec_from_config, variants_from_config
+from replay.closed_loop_types import LoopDrive
+from replay.scenarios import wall_config
+config = wall_config(1.0)
+drive = LoopDrive(commands=np.full((5, 2), 100.0), gains=np.ones((5, 2)))
+run = run_closed_loop(
+    spec_from_config(config), drive, variants_from_config(config), backend="numba"
+)
+import replay.closed_loop_numba as kernel
+print("RESULT", 0, kernel._kernel._cache.__class__.__name__ == "NullCache", False)
+"""
+
+
+def test_the_compiled_loop_runs_without_a_writable_cache() -> None:
+    if not numba_available():
+        pytest.skip("numba is not installed (the extra 'fast')")
+    assert _loaded(_NO_CACHE) == (0, True)
