@@ -1,0 +1,109 @@
+"""Benchmark: start-up of the ``calib`` command (wall time and peak RSS, medians).
+
+Run on demand: ``python bench/startup.py [REPEATS] [--against PYTHON]``. Each case runs in a
+fresh interpreter (``python -m calib ...``), REPEATS times, interleaved with its baseline so
+both see the same load on a shared machine; the figure is the median wall time (s) or the
+median peak resident set size (MB, the child's ``ru_maxrss``).
+
+The baseline of every case is the floor any command of this stack pays: an interpreter that
+imports numpy and typer and does nothing else. ``--against PYTHON`` instead runs the same
+command with another interpreter whose ``calib`` is another checkout (e.g. a venv whose
+``.pth`` puts an export of ``main`` first), to compare before and after.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLE = ROOT / "sample_logs" / "wall_taped.csv"
+FLOOR = ("-c", "import numpy, typer")
+CASES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("calib --help", ("-m", "calib", "--help")),
+    ("calib estimate sample_logs/wall_taped.csv", ("-m", "calib", "estimate", str(SAMPLE))),
+)
+
+
+def run_once(args: tuple[str, ...], python: str = sys.executable) -> tuple[float, float]:
+    """One fresh interpreter running ``args``: (wall time s, peak RSS MB).
+
+    Raises:
+        RuntimeError: The command failed (its exit status is not 0).
+    """
+    start = time.perf_counter()
+    child = subprocess.Popen(
+        [python, *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        cwd=ROOT,
+    )
+    _, status, usage = os.wait4(child.pid, 0)
+    wall = time.perf_counter() - start
+    child.returncode = os.waitstatus_to_exitcode(status)
+    if child.returncode != 0:
+        raise RuntimeError(f"{' '.join(args)} exited with {child.returncode}")
+    return wall, usage.ru_maxrss / 1024.0  # ru_maxrss is in KiB on Linux
+
+
+def measure(repeats: int, against: str | None = None) -> list[dict[str, object]]:
+    """Median wall time and peak RSS of each case and of its baseline, same run.
+
+    Args:
+        repeats: Runs of each case and of its baseline (interleaved).
+        against: Run the baseline as the same command with this interpreter (another
+            checkout's ``calib``) instead of the numpy + typer floor.
+
+    Returns:
+        One row per case and figure: ``case``, ``figure`` (median), ``unit`` (s or MB),
+        ``baseline`` (what the baseline is), ``baseline_figure`` (its median).
+    """
+    rows: list[dict[str, object]] = []
+    for case, args in CASES:
+        base_args = args if against is not None else FLOOR
+        base_name = f"same, {against}" if against is not None else "python: import numpy, typer"
+        python = against or sys.executable
+        mine: list[tuple[float, float]] = []
+        base: list[tuple[float, float]] = []
+        run_once(args)  # warm the file cache and the bytecode
+        run_once(base_args, python)
+        for _ in range(repeats):
+            mine.append(run_once(args))
+            base.append(run_once(base_args, python))
+        for index, unit, what in ((0, "s", "wall"), (1, "MB", "peak RSS")):
+            rows.append(
+                {
+                    "case": f"{case} ({what})",
+                    "figure": statistics.median(m[index] for m in mine),
+                    "unit": unit,
+                    "baseline": base_name,
+                    "baseline_figure": statistics.median(b[index] for b in base),
+                }
+            )
+    return rows
+
+
+def main() -> None:
+    """Print the start-up table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("repeats", nargs="?", type=int, default=5)
+    parser.add_argument("--against", default=None, help="baseline interpreter")
+    ns = parser.parse_args()
+    rows = measure(ns.repeats, ns.against)
+    width = max(len(str(r["case"])) for r in rows)
+    print(f"{'case':<{width}}  {'median':>8}  {'baseline':>8}  ratio  baseline is")
+    for r in rows:
+        figure, baseline = float(r["figure"]), float(r["baseline_figure"])  # type: ignore[arg-type]
+        print(
+            f"{r['case']!s:<{width}}  {figure:>6.3f} {r['unit']!s:<2}  {baseline:>6.3f} "
+            f"{r['unit']!s:<2} {figure / baseline:5.2f}  {r['baseline']}"
+        )
+
+
+if __name__ == "__main__":
+    main()
