@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import stats
 
 from calib.extract import Extraction, adaptation_inputs
 from calib.robot_config import mrac_config
@@ -317,6 +316,8 @@ def estimate_gains(
     Returns:
         The estimate; ``converged`` says whether to trust it.
     """
+    from scipy import stats  # noqa: PLC0415 - scipy is slow to import
+
     lim = limits or EstimateLimits()
     config = mrac_config(robot, law=law, gamma=gamma, gamma_p=gamma_p)
     if extraction is None:

@@ -43,7 +43,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, stats
 
 from calib.bounds import ratio_crlb_for
 from calib.crlb import (
@@ -209,6 +208,8 @@ def estimate_lsq(
     Raises:
         WallRunDataError: Too few measurements for the parameters.
     """
+    from scipy import optimize, stats  # noqa: PLC0415 - scipy is slow to import
+
     bk = np.sort(np.asarray(breaks, dtype=np.float64).reshape(-1))
     has_bias = use_distance and heading_bias
     p = n_params(use_distance, has_bias, bk.size)

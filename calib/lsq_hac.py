@@ -69,7 +69,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import optimize
 
 from calib.lsq_model import RunData
 from calib.pooling import Stacked
@@ -187,6 +186,8 @@ def _drift_fit(
     real times. The standard error takes the lagged products as independent with variance
     ``gamma_0^2 / m`` (white residuals: Bartlett's formula).
     """
+    from scipy import optimize  # noqa: PLC0415 - scipy is slow to import
+
     m, n_lag = times.size, acov.size - 1
     lags = np.arange(n_lag + 1, dtype=np.float64)
     white = _expected_lags(q, q, np.where(lags == 0, float(m), 0.0)) / m

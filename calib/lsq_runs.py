@@ -52,7 +52,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, stats
 
 from calib.crlb import ratio_from_delta
 from calib.lsq_hac import BlockCorrelation, serial_correction
@@ -197,6 +196,8 @@ def _loss(st: Stacked) -> Callable[[FloatArray], FloatArray]:
 
 
 def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float) -> _Fit:
+    from scipy import optimize  # noqa: PLC0415 - scipy is slow to import
+
     x = start_vector(runs, lay)
     st = stack(runs, lay, x)
     rho = st.rho
@@ -325,6 +326,8 @@ def estimate_lsq_runs(
 def _result(
     runs: Sequence[RunData], lay: Layout, fit: _Fit, refused: list[str], determined: bool
 ) -> LsqResult:
+    from scipy import stats  # noqa: PLC0415 - scipy is slow to import
+
     serial = serial_correction(runs, fit.st, fit.sig, fit.inlier, fit.cov)
     x, cov = fit.x, serial.covariance
     t_ind = float(stats.t.ppf(0.975, fit.dof))

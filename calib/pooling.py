@@ -25,7 +25,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import linalg, optimize
 
 from calib.lsq_model import (
     N_GLOBAL,
@@ -132,6 +131,8 @@ class Stacked:
 
 def _factor(parts: tuple[FloatArray, FloatArray], lam: FloatArray) -> FloatArray:
     """Lower Cholesky factor of ``S = lam_0 G + lam_1 Q + lam_2 D`` (module docstring)."""
+    from scipy import linalg  # noqa: PLC0415 - scipy is slow to import
+
     g_diag, q_mat = parts
     m = g_diag.size
     cov = lam[1] * q_mat
@@ -152,6 +153,8 @@ def _weights(z: FloatArray) -> FloatArray:
 
 def _whiten(factor: FloatArray, values: FloatArray) -> FloatArray:
     """``L^-1 values`` for the lower factor ``L``."""
+    from scipy import linalg  # noqa: PLC0415 - scipy is slow to import
+
     return np.asarray(linalg.solve_triangular(factor, values, lower=True), dtype=np.float64)
 
 
@@ -238,6 +241,8 @@ def stack(
 
 def _mixture(r: FloatArray, parts: tuple[FloatArray, FloatArray], start: FloatArray) -> FloatArray:
     """Maximum-likelihood mixture weights of the residuals ``r`` of one gyro block."""
+    from scipy import optimize  # noqa: PLC0415 - scipy is slow to import
+
     m = r.size
 
     def profile(z: FloatArray) -> float:

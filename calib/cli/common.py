@@ -15,11 +15,12 @@ import typer
 
 from calib.documents import document
 from calib.errors import EXPECTED_ERRORS, CalibError, ExitCode
-from calib.variants import Variant, grid, parse_variant
 from formats.atomic import atomic_write
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
+
+    from calib.variants import Variant
 
 __all__ = [
     "PROGRESS_MIN_BYTES",
@@ -54,6 +55,8 @@ def variants_from(
     Raises:
         typer.BadParameter: A malformed variant or grid (a usage error, exit 2).
     """
+    from calib.variants import grid, parse_variant  # noqa: PLC0415 - numpy, when used
+
     try:
         variants = [parse_variant(s) for s in specs or []]
     except CalibError as err:

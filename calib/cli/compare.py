@@ -6,7 +6,7 @@ import csv
 import io
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -24,14 +24,9 @@ from calib.cli.common import (
     variants_from,
 )
 from calib.cli.robot_options import resolve_for, with_robot_options
-from calib.comparing import (
-    compare_variants,
-    inner_loop_comparison,
-    inner_loop_document,
-    inner_loop_note,
-)
-from calib.loading import load_run
-from calib.robot_config import RobotOptions
+
+if TYPE_CHECKING:
+    from calib.robot_config import RobotOptions
 
 __all__ = ["compare"]
 
@@ -63,6 +58,14 @@ def compare(
     """Compare adaptation variants (default: cross-coupling alone vs the robot file's law)."""
     if inner_loop and as_csv:
         raise typer.BadParameter("--inner-loop output is not tabular; use --json or the table")
+    from calib.comparing import (  # noqa: PLC0415 - lazy
+        compare_variants,
+        inner_loop_comparison,
+        inner_loop_document,
+        inner_loop_note,
+    )
+    from calib.loading import load_run  # noqa: PLC0415 - lazy
+
     variants = variants_from(variant, gamma, DEFAULT_VARIANTS)
     with log_command(log, quiet, verbose, "compare") as progress:
         resolved = resolve_for(log, robot)

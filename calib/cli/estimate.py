@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -21,12 +21,13 @@ from calib.cli.common import (
 )
 from calib.cli.robot_options import with_robot_options
 from calib.errors import NotConvergedError
-from calib.job import EstimateJob, EstimateOutcome, run_estimate
-from calib.methods import MethodResult
-from calib.robot_config import RobotOptions
-from replay.mrac import AdaptationLaw
 
-__all__ = ["Method", "estimate"]
+if TYPE_CHECKING:
+    from calib.job import EstimateJob, EstimateOutcome
+    from calib.methods import MethodResult
+    from calib.robot_config import RobotOptions
+
+__all__ = ["AdaptationLaw", "Method", "estimate", "run_estimate"]
 
 
 class Method(StrEnum):
@@ -36,6 +37,20 @@ class Method(StrEnum):
     MRAC = "mrac"
     LSQ = "lsq"
     ALL = "all"
+
+
+class AdaptationLaw(StrEnum):
+    """``--adaptation``: the values of :class:`replay.mrac.AdaptationLaw` (without numpy)."""
+
+    INTEGRAL = "integral"
+    PI = "pi"
+
+
+def run_estimate(job: EstimateJob) -> EstimateOutcome:
+    """:func:`calib.job.run_estimate`, imported on first use (tests patch this name)."""
+    from calib.job import run_estimate as running  # noqa: PLC0415 - lazy
+
+    return running(job)
 
 
 def _positive(value: float | None) -> float | None:
@@ -101,6 +116,8 @@ def estimate(
             "--adaptation and --gamma set the MRAC's law; not with --method lsq",
             param_hint="--method",
         )
+    from calib.job import EstimateJob  # noqa: PLC0415 - lazy
+
     log = logs[0]
     with log_command(log, quiet, verbose, "estimate") as progress:
         job = run_estimate(

@@ -9,7 +9,6 @@ from typing import Annotated
 import typer
 
 from calib.cli.common import Quiet, Verbose, reported_errors, reported_warnings, timed
-from calib.exporting import ExportJob, run_export
 
 __all__ = ["ExportFormat", "export"]
 
@@ -62,6 +61,8 @@ def export(
     verbose: Verbose = False,
 ) -> None:
     """Export the gains as diff_drive_controller parameters, JSON or our own YAML."""
+    from calib.exporting import ExportJob, run_export  # noqa: PLC0415 - lazy
+
     with reported_errors(), reported_warnings(), timed(verbose, "export of " + str(gains)):
         done = run_export(
             ExportJob(

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -18,10 +19,20 @@ from calib.cli.common import (
 )
 from calib.cli.robot_options import resolve_for, with_robot_options
 from calib.errors import ExitCode
-from calib.robot_config import ResolvedRobot, RobotOptions
-from formats.inspect import LogInspection, inspect_log
 
-__all__ = ["inspect"]
+if TYPE_CHECKING:
+    from calib.robot_config import ResolvedRobot, RobotOptions
+    from formats.inspect import LogInspection
+    from formats.robot import Robot
+
+__all__ = ["inspect", "inspect_log"]
+
+
+def inspect_log(path: Path, robot: Robot | None = None) -> LogInspection:
+    """:func:`formats.inspect.inspect_log`, imported on first use (tests patch this name)."""
+    from formats.inspect import inspect_log as inspecting  # noqa: PLC0415 - lazy
+
+    return inspecting(path, robot)
 
 
 @with_robot_options

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-from importlib.metadata import PackageNotFoundError, version
 from typing import Annotated, Any
 
 import typer
@@ -70,6 +69,8 @@ app = typer.Typer(
 
 def tool_version() -> str:
     """The installed diffdrive-calib's version (``unknown`` when it is not installed)."""
+    from importlib.metadata import PackageNotFoundError, version  # noqa: PLC0415 - --version only
+
     try:
         return version("diffdrive-calib")
     except PackageNotFoundError:

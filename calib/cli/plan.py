@@ -12,8 +12,6 @@ import typer
 
 from calib.cli.common import Quiet, Verbose, reported_errors, reported_warnings, timed
 from calib.documents import plan_document
-from calib.plans import plan as run_plan
-from formats.robot import load_robot
 
 __all__ = ["PlanSource", "plan"]
 
@@ -82,6 +80,9 @@ def plan(
     verbose: Verbose = False,
 ) -> None:
     """Plan a calibration run: how long (and how many turns) for a target precision."""
+    from calib.plans import plan as run_plan  # noqa: PLC0415 - lazy
+    from formats.robot import load_robot  # noqa: PLC0415 - lazy
+
     del quiet
     with reported_errors(), reported_warnings(), timed(verbose, "plan"):
         result = run_plan(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -18,9 +18,9 @@ from calib.cli.common import (
     variants_from,
 )
 from calib.cli.robot_options import resolve_for, with_robot_options
-from calib.loading import load_run
-from calib.replaying import replay_variants
-from calib.robot_config import RobotOptions
+
+if TYPE_CHECKING:
+    from calib.robot_config import RobotOptions
 
 __all__ = ["replay"]
 
@@ -46,6 +46,9 @@ def replay(
     verbose: Verbose = False,
 ) -> None:
     """Replay adaptation variants over one recorded run (no gain file is written)."""
+    from calib.loading import load_run  # noqa: PLC0415 - lazy
+    from calib.replaying import replay_variants  # noqa: PLC0415 - lazy
+
     variants = variants_from(variant, gamma, ("robot",))
     with log_command(log, quiet, verbose, "replay") as progress:
         resolved = resolve_for(log, robot)

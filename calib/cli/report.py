@@ -25,14 +25,12 @@ from calib.cli.common import (
     save_figure,
 )
 from calib.cli.robot_options import resolve_for, with_robot_options
-from calib.loading import load_run
-from calib.report import build_report
-from calib.robot_config import RobotOptions
 from formats.atomic import atomic_write, output_folder
-from formats.gains import read_gains
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
+
+    from calib.robot_config import RobotOptions
 
 __all__ = ["page_files", "report"]
 
@@ -125,6 +123,10 @@ def report(
     verbose: Verbose = False,
 ) -> None:
     """Write a multi-page PDF report (or one PNG per page) of a calibration run."""
+    from calib.loading import load_run  # noqa: PLC0415 - lazy
+    from calib.report import build_report  # noqa: PLC0415 - lazy
+    from formats.gains import read_gains  # noqa: PLC0415 - lazy
+
     _check_output(output)
     with log_command(log, quiet, verbose, "report") as progress:
         resolved = resolve_for(log, robot)

@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import functools
 import inspect
+import typing
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from calib.cli.common import reported_errors
-from calib.robot_config import HeadingTopicError, ResolvedRobot, RobotOptions, resolve
+
+if TYPE_CHECKING:
+    from calib.robot_config import ResolvedRobot, RobotOptions
 
 __all__ = [
     "ROBOT_FLAGS",
@@ -117,6 +120,8 @@ def robot_options(
     Raises:
         HeadingTopicError: An empty topic name (a usage error), named by its flag.
     """
+    from calib.robot_config import HeadingTopicError, RobotOptions  # noqa: PLC0415 - numpy
+
     roles = {name: role for name, role, _ in ROBOT_FLAGS if role is not None}
     unknown = set(topics) - set(roles)
     if unknown:
@@ -147,10 +152,13 @@ def with_robot_options(command: Callable[..., None]) -> Callable[..., None]:
     The command declares ``robot: RobotOptions`` (no default); the command line shows
     ``--robot FILE``, ``--controller-yaml FILE``, ``--urdf FILE``, ``--heading TOPIC`` and the
     other topic flags there, and the command receives them as one :class:`RobotOptions`.
+    ``robot``'s annotation is replaced, never evaluated: the command module may import
+    :class:`RobotOptions` for type checking only (:mod:`calib.robot_config` loads numpy).
     """
-    signature = inspect.signature(command, eval_str=True)
+    signature = inspect.signature(command)
     if "robot" not in signature.parameters:
         raise TypeError(f"{command.__name__} has no 'robot' parameter")
+    hints = typing.get_type_hints(command, localns={"RobotOptions": None}, include_extras=True)
     flags = [
         inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None, annotation=kind)
         for name, _, kind in ROBOT_FLAGS
@@ -160,7 +168,8 @@ def with_robot_options(command: Callable[..., None]) -> Callable[..., None]:
         if p.name == "robot":
             params += flags
         else:
-            params.append(p.replace(kind=inspect.Parameter.KEYWORD_ONLY))
+            kind = inspect.Parameter.KEYWORD_ONLY
+            params.append(p.replace(kind=kind, annotation=hints.get(p.name, p.annotation)))
 
     @functools.wraps(command)
     def wrapper(**kwargs: Any) -> None:
@@ -169,8 +178,18 @@ def with_robot_options(command: Callable[..., None]) -> Callable[..., None]:
             options = robot_options(**values)
         command(robot=options, **kwargs)
 
-    wrapper.__signature__ = signature.replace(parameters=params)  # type: ignore[attr-defined]
+    wrapper.__signature__ = signature.replace(  # type: ignore[attr-defined]
+        parameters=params, return_annotation=hints.get("return", signature.return_annotation)
+    )
+    wrapper.__annotations__ = {p.name: p.annotation for p in params} | {"return": None}
     return wrapper
+
+
+def resolve(log: Path, options: RobotOptions) -> ResolvedRobot:
+    """:func:`calib.robot_config.resolve`, imported on first use (tests patch this name)."""
+    from calib.robot_config import resolve as resolving  # noqa: PLC0415 - numpy
+
+    return resolving(log, options)
 
 
 def resolve_for(log: Path, options: RobotOptions) -> ResolvedRobot:

@@ -5,18 +5,25 @@ from __future__ import annotations
 import math
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from calib.cli.common import Quiet, Verbose, echo_json, reported_errors, save_figure, timed
-from calib.simulation import SimulationReport, simulate_scenario, write_simulated_log
-from formats.robot import load_robot
-from replay.scenarios import Scenario
-from replay.sensors import ImuConfig, LaserConfig, PoseReferenceConfig
-from replay.steering import SteeringConfig
 
-__all__ = ["LogFormat", "simulate"]
+if TYPE_CHECKING:
+    from calib.simulation import SimulationReport
+
+__all__ = ["LogFormat", "Scenario", "simulate"]
+
+
+class Scenario(StrEnum):
+    """The scenario argument: the values of :class:`replay.scenarios.Scenario` (no numpy)."""
+
+    WALL = "wall"
+    SQUARE = "square"
+    PAPER_FIG13 = "paper-fig13"
+    LEGS = "legs"
 
 
 class LogFormat(StrEnum):
@@ -138,6 +145,11 @@ def simulate(
     verbose: Verbose = False,
 ) -> None:
     """Simulate a calibration scenario and print its final pose and gain."""
+    from calib.simulation import simulate_scenario, write_simulated_log  # noqa: PLC0415 - lazy
+    from formats.robot import load_robot  # noqa: PLC0415 - lazy
+    from replay.sensors import ImuConfig, LaserConfig, PoseReferenceConfig  # noqa: PLC0415 - lazy
+    from replay.steering import SteeringConfig  # noqa: PLC0415 - lazy
+
     if steer_every is not None and scenario is not Scenario.WALL:
         raise typer.BadParameter("only the wall scenario has steering", param_hint="--steer-every")
     if steer_every is not None and not steer_for < steer_every:
@@ -155,7 +167,7 @@ def simulate(
     with reported_errors(), timed(verbose, f"simulation of {scenario.value}"):
         description = load_robot(robot) if robot is not None else None
         report = simulate_scenario(
-            scenario,
+            scenario.value,
             ratio=ratio,
             distance=distance,
             seed=seed,

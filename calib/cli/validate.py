@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -20,9 +20,10 @@ from calib.cli.common import (
 )
 from calib.cli.robot_options import with_robot_options
 from calib.errors import ExitCode
-from calib.robot_config import RobotOptions
-from calib.validation import Comparison, ValidationJob, ValidationOutcome, run_validation
-from formats.gains import method_name
+
+if TYPE_CHECKING:
+    from calib.robot_config import RobotOptions
+    from calib.validation import Comparison, ValidationOutcome
 
 __all__ = ["validate"]
 
@@ -51,6 +52,8 @@ def validate(
     verbose: Verbose = False,
 ) -> None:
     """Dead-reckon a held-out run with nominal and calibrated parameters; compare the errors."""
+    from calib.validation import ValidationJob, run_validation  # noqa: PLC0415 - lazy
+
     with log_command(log, quiet, verbose, "validation") as progress:
         done = run_validation(
             ValidationJob(
@@ -96,6 +99,8 @@ def _line(c: Comparison) -> str:
 
 
 def _print_text(done: ValidationOutcome) -> None:
+    from formats.gains import method_name  # noqa: PLC0415 - lazy
+
     v, g = done.validation, done.gains
     wheelbase = f", wheelbase {v.wheelbase:.6g} m" if v.wheelbase_estimated else ""
     typer.echo(
