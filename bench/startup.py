@@ -18,12 +18,14 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLE = ROOT / "sample_logs" / "wall_taped.csv"
 FLOOR = ("-c", "import numpy, typer")
+_NEUTRAL = tempfile.mkdtemp(prefix="calib-bench-")
 CASES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("calib --help", ("-m", "calib", "--help")),
     ("calib estimate sample_logs/wall_taped.csv", ("-m", "calib", "estimate", str(SAMPLE))),
@@ -41,7 +43,7 @@ def run_once(args: tuple[str, ...], python: str = sys.executable) -> tuple[float
         [python, *args],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        cwd=ROOT,
+        cwd=_NEUTRAL,  # not a checkout: ``-m`` puts the working folder first on the path
     )
     _, status, usage = os.wait4(child.pid, 0)
     wall = time.perf_counter() - start
