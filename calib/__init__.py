@@ -132,6 +132,9 @@ if TYPE_CHECKING:
 
 __version__ = "0.1.0"
 
+# calib.api's functions stay in calib.api: at the package level estimate and report would
+# shadow the modules calib.estimate and calib.report, validate and plan the functions above.
+
 __all__ = [
     "BIAS_REFUSED",
     "DEFAULTS_WARNING",
@@ -400,9 +403,18 @@ _LAZY: dict[str, str] = {
 
 
 def __getattr__(name: str) -> object:
-    """Import the module of a public name on its first use and keep the name (PEP 562)."""
+    """Import the module of a public name on its first use and keep the name (PEP 562).
+
+    Any other name of a submodule imports that submodule, as ``from PACKAGE import NAME``.
+    """
     module = _LAZY.get(name)
     if module is None:
+        if not name.startswith("__"):
+            try:
+                return import_module(f"{__name__}.{name}")
+            except ModuleNotFoundError as err:
+                if err.name != f"{__name__}.{name}":
+                    raise
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     found = import_module(module)
     value = found if module == f"{__name__}.{name}" else getattr(found, name)

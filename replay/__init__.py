@@ -323,9 +323,18 @@ _LAZY: dict[str, str] = {
 
 
 def __getattr__(name: str) -> object:
-    """Import the module of a public name on its first use and keep the name (PEP 562)."""
+    """Import the module of a public name on its first use and keep the name (PEP 562).
+
+    Any other name of a submodule imports that submodule, as ``from PACKAGE import NAME``.
+    """
     module = _LAZY.get(name)
     if module is None:
+        if not name.startswith("__"):
+            try:
+                return import_module(f"{__name__}.{name}")
+            except ModuleNotFoundError as err:
+                if err.name != f"{__name__}.{name}":
+                    raise
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     found = import_module(module)
     value = found if module == f"{__name__}.{name}" else getattr(found, name)

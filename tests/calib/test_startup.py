@@ -153,6 +153,19 @@ def test_star_import_gives_every_public_name():
     assert set(formats.__all__) <= set(namespace)
 
 
+def test_a_submodule_is_an_attribute_of_its_package_as_before():
+    code = (
+        "import calib, formats, replay, sys\n"
+        "assert 'calib.estimate' not in sys.modules\n"
+        "assert calib.estimate.estimate_gains is sys.modules['calib.estimate'].estimate_gains\n"
+        "assert formats.csv_log.read_csv_log and replay.engine.converged_parameter\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=False
+    )
+    assert done.returncode == 0, done.stderr
+
+
 @pytest.mark.parametrize("package", PACKAGES)
 def test_an_unknown_name_is_an_attribute_error(package):
     module = importlib.import_module(package)
