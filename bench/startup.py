@@ -5,10 +5,12 @@ fresh interpreter (``python -m calib ...``), REPEATS times, interleaved with its
 both see the same load on a shared machine; the figure is the median wall time (s) or the
 median peak resident set size (MB, the child's ``ru_maxrss``).
 
-The baseline of every case is the floor any command of this stack pays: an interpreter that
-imports numpy and typer and does nothing else. ``--against PYTHON`` instead runs the same
-command with another interpreter whose ``calib`` is another checkout (e.g. a venv whose
-``.pth`` puts an export of ``main`` first), to compare before and after.
+The baseline of each case is its floor, what any tool of this stack pays for it: for
+``--help`` a one-command typer app printing its help (typer renders it with rich); for
+``estimate`` an interpreter importing the libraries the estimate uses (numpy, pandas for
+``read_csv``, scipy's ``optimize`` and ``special``) and doing nothing else. ``--against
+PYTHON`` instead runs the same command with another interpreter whose ``calib`` is another
+checkout (e.g. a venv whose ``.pth`` puts an export of ``main`` first): before and after.
 """
 
 from __future__ import annotations
@@ -24,11 +26,24 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLE = ROOT / "sample_logs" / "wall_taped.csv"
-FLOOR = ("-c", "import numpy, typer")
+_TYPER_HELP = (
+    "import typer\napp = typer.Typer()\n@app.command()\ndef run(x: int = 0) -> None:\n"
+    "    'Run.'\n@app.command()\ndef other() -> None:\n    'Other.'\napp()"
+)
 _NEUTRAL = tempfile.mkdtemp(prefix="calib-bench-")
-CASES: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("calib --help", ("-m", "calib", "--help")),
-    ("calib estimate sample_logs/wall_taped.csv", ("-m", "calib", "estimate", str(SAMPLE))),
+CASES: tuple[tuple[str, tuple[str, ...], str, tuple[str, ...]], ...] = (
+    (
+        "calib --help",
+        ("-m", "calib", "--help"),
+        "typer app --help",
+        ("-c", _TYPER_HELP, "--help"),
+    ),
+    (
+        "calib estimate sample_logs/wall_taped.csv",
+        ("-m", "calib", "estimate", str(SAMPLE)),
+        "import numpy, pandas, scipy.optimize+special",
+        ("-c", "import numpy, pandas, scipy.optimize, scipy.special"),
+    ),
 )
 
 
@@ -59,16 +74,16 @@ def measure(repeats: int, against: str | None = None) -> list[dict[str, object]]
     Args:
         repeats: Runs of each case and of its baseline (interleaved).
         against: Run the baseline as the same command with this interpreter (another
-            checkout's ``calib``) instead of the numpy + typer floor.
+            checkout's ``calib``) instead of the case's floor.
 
     Returns:
         One row per case and figure: ``case``, ``figure`` (median), ``unit`` (s or MB),
         ``baseline`` (what the baseline is), ``baseline_figure`` (its median).
     """
     rows: list[dict[str, object]] = []
-    for case, args in CASES:
-        base_args = args if against is not None else FLOOR
-        base_name = f"same, {against}" if against is not None else "python: import numpy, typer"
+    for case, args, floor_name, floor in CASES:
+        base_args = args if against is not None else floor
+        base_name = f"same, {against}" if against is not None else floor_name
         python = against or sys.executable
         mine: list[tuple[float, float]] = []
         base: list[tuple[float, float]] = []
