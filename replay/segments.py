@@ -54,7 +54,8 @@ def is_adaptation_interval(test: SegmentTest, commands: ArrayLike) -> bool:
     mean = r.mean(axis=0)
     if np.any(mean < test.min_command):
         return False
-    turn = np.abs(r[:, 0] - r[:, 1]) / (np.abs(r[:, 0]) + np.abs(r[:, 1]))
+    with np.errstate(invalid="ignore"):  # a standing sample (0, 0): NaN, not straight
+        turn = np.abs(r[:, 0] - r[:, 1]) / (np.abs(r[:, 0]) + np.abs(r[:, 1]))
     variation = (r.max(axis=0) - r.min(axis=0)) / mean
     return bool(
         np.all(turn <= test.max_turn_ratio) and np.all(variation <= test.max_command_variation)
