@@ -218,7 +218,7 @@ def _hypothesis_inputs(draw: st.DrawFn) -> tuple[MracConfig, AdaptationInputs]:
     inputs = AdaptationInputs(
         time=np.arange(n) * 0.7,
         theta=column(-0.2, 0.2),
-        u1_actual=column(-0.2, 2.0),
+        u1_actual=column(0.05, 2.0),  # driving forward: the heading depends on p
         u1_step=column(0.05, 2.0),  # an allowed step drives forward
         recorded=column(-0.01, 0.01),
         allowed=flags(),
@@ -240,11 +240,10 @@ def test_linear_estimator_agrees_with_the_variants_on_generated_inputs(case):
     if not _moving_steps(inputs):
         # Only steps that start or restart the reference model (their error is 0): the law
         # never moves its parameter, the slope is 1 and there is no fixed point (the oracle's
-        # finite difference may miss 1 by an ulp and return noise).
+        # finite difference, and the derivative, may miss 1 by an ulp and return noise).
         with np.errstate(divide="ignore", invalid="ignore"):
             fast = converged_parameter(config, inputs)
         assert fast.contraction == pytest.approx(1.0, abs=TOL)
-        assert not np.isfinite(fast.p)
         return
     _compare_both(config, inputs, limit=np.inf)
 
