@@ -52,7 +52,7 @@ def inputs_of_size(k: int, seed: int = 0) -> AdaptationInputs:
     theta = drift - drift[first]  # each correction sets the heading back to parallel
     theta += rng.normal(0.0, 2e-3, k)
     return AdaptationInputs(
-        time=0.7 * np.arange(k),
+        time=0.7 * np.arange(k, dtype=np.float64),
         theta=theta,
         u1_actual=u1,
         u1_step=np.r_[u1[1:2], u1[1:]],

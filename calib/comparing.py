@@ -35,7 +35,7 @@ import numpy as np
 from calib.estimate import estimate_gains
 from calib.extract import Extraction, adaptation_inputs
 from calib.identify import DriveFit, InnerLoopRun, identify_drives, inner_loop_runs
-from calib.replaying import VariantReplay, replay_variants
+from calib.replaying import VariantReplay, extraction_key, replay_variants, variant_extractions
 from calib.robot_config import mrac_config
 from calib.variants import Variant, robot_for
 from formats.robot import Robot
@@ -86,7 +86,12 @@ SETTLE_SHARE = 0.1
 """Share of an initial gain error below which a variant counts as settled."""
 
 
-def carried_share(run: RunLog, robot: Robot, variants: list[Variant]) -> list[FloatArray]:
+def carried_share(
+    run: RunLog,
+    robot: Robot,
+    variants: list[Variant],
+    extractions: dict[tuple[object, ...], Extraction] | None = None,
+) -> list[FloatArray]:
     """Share of an initial gain error each variant's law still carries after each step.
 
     The law's state is its parameter error ``dp`` and the heading tracking error ``de``
@@ -99,18 +104,19 @@ def carried_share(run: RunLog, robot: Robot, variants: list[Variant]) -> list[Fl
     gain, 1/rad^2), from two replays differing only in the starting parameter (the replay is
     affine in it, so the differences are exact). Dimensionless, shape ``(K,)`` per variant,
     on the orientation times of :func:`calib.replaying.replay_variants`; ``adapt=off``
-    carries all of it (1).
+    carries all of it (1). ``extractions`` (:func:`calib.replaying.variant_extractions`)
+    saves extracting the inputs again.
 
     Raises:
         CalibError: A variant needs commands (u1 model form) the log does not have.
     """
     delta = 1e-3
     out: list[FloatArray] = []
-    cache: dict[tuple[object, ...], Extraction] = {}
+    cache: dict[tuple[object, ...], Extraction] = dict(extractions or {})
     for v in variants:
         r = robot_for(robot, v)
         config = mrac_config(r)
-        key = (config.u1, r.sonar, v.get("every", 1))
+        key = extraction_key(v, robot)
         if key not in cache:
             cache[key] = adaptation_inputs(run, r, config.u1, stride=v.get("every", 1))
         inputs = cache[key].inputs
@@ -184,10 +190,19 @@ def compare_variants(
     """Replay ``variants`` over ``run`` and compute their metrics (same order).
 
     ``sonar_only`` refuses a log of another heading source (see
-    :func:`calib.replaying.replay_variants`).
+    :func:`calib.replaying.replay_variants`). The adaptation inputs are extracted once per
+    :func:`calib.replaying.extraction_key` and shared by the replays, their estimates and
+    the carried shares.
     """
-    replays = replay_variants(run, robot, variants, sonar_only=sonar_only)
-    carried = carried_share(run, robot, variants)
+    if sonar_only:
+        from calib.methods import refuse_without_sonar  # noqa: PLC0415 - methods imports us
+
+        refuse_without_sonar(
+            run, "replay and compare replay the paper's law", "calib estimate (lsq)"
+        )
+    extractions = variant_extractions(run, robot, variants)  # once, for both
+    replays = replay_variants(run, robot, variants, extractions=extractions)
+    carried = carried_share(run, robot, variants, extractions)
     return replays, [metrics(r, c) for r, c in zip(replays, carried, strict=True)]
 
 

@@ -23,7 +23,7 @@ from replay._types import FloatArray
 from replay.engine import replay_adaptation
 from replay.mrac import gain_from_p, p_from_gains
 
-__all__ = ["VariantReplay", "replay_variants"]
+__all__ = ["VariantReplay", "extraction_key", "replay_variants", "variant_extractions"]
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,11 @@ def _number(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def _group_key(variant: Variant, robot: Robot) -> tuple[object, ...]:
+def extraction_key(variant: Variant, robot: Robot) -> tuple[object, ...]:
+    """What a variant's adaptation inputs depend on: the u1 form, sonar filter and period.
+
+    Variants with the same key share one extraction (and one vectorised replay).
+    """
     r = robot_for(robot, variant)
     return (
         r.adaptation.u1,
@@ -87,6 +91,24 @@ def _group_key(variant: Variant, robot: Robot) -> tuple[object, ...]:
     )
 
 
+def variant_extractions(
+    run: RunLog, robot: Robot, variants: list[Variant]
+) -> dict[tuple[object, ...], Extraction]:
+    """The adaptation inputs of every variant, extracted once per :func:`extraction_key`.
+
+    Raises:
+        CalibError: A variant needs commands (u1 model form) the log does not have.
+        ConfigError: A variant's gains violate the law's stability conditions.
+    """
+    out: dict[tuple[object, ...], Extraction] = {}
+    for v in variants:
+        key = extraction_key(v, robot)
+        if key not in out:
+            r = robot_for(robot, v)
+            out[key] = adaptation_inputs(run, r, mrac_config(r).u1, stride=v.get("every", 1))
+    return out
+
+
 def replay_variants(
     run: RunLog,
     robot: Robot,
@@ -94,6 +116,7 @@ def replay_variants(
     *,
     estimates: bool = True,
     sonar_only: bool = False,
+    extractions: dict[tuple[object, ...], Extraction] | None = None,
 ) -> list[VariantReplay]:
     """Replay every variant over ``run``; results in the order of ``variants``.
 
@@ -104,6 +127,8 @@ def replay_variants(
         estimates: Also estimate each variant's converged gain.
         sonar_only: Refuse a log whose heading source is not the sonars (``calib replay``
             and ``calib compare``: the replayed law runs on the two side sonars).
+        extractions: The variants' inputs from :func:`variant_extractions` (saves the
+            extraction when the caller needs them too); None extracts them here.
 
     Raises:
         CalibError: A variant needs commands (u1 model form) the log does not have.
@@ -119,16 +144,20 @@ def replay_variants(
         )
     groups: dict[tuple[object, ...], list[int]] = defaultdict(list)
     for i, v in enumerate(variants):
-        groups[_group_key(v, robot)].append(i)
+        groups[extraction_key(v, robot)].append(i)
     first = run.gains[0] if run.gains is not None else None
     g = robot.recorded_gains
     p0 = float(p_from_gains(*(first if first is not None else (g.c_left, g.c_right))))
     out: dict[int, VariantReplay] = {}
-    for members in groups.values():
+    for key, members in groups.items():
         robots = [robot_for(robot, variants[i]) for i in members]
         configs = [mrac_config(r) for r in robots]
-        extraction: Extraction = adaptation_inputs(
-            run, robots[0], configs[0].u1, stride=variants[members[0]].get("every", 1)
+        extraction = (
+            extractions[key]
+            if extractions is not None and key in extractions
+            else adaptation_inputs(
+                run, robots[0], configs[0].u1, stride=variants[members[0]].get("every", 1)
+            )
         )
         off = np.array([variants[i].get("adapt", "on") == "off" for i in members])
         gamma = np.where(off, 0.0, [c.gamma for c in configs])
