@@ -183,17 +183,20 @@ def orientation_noise(extraction: Extraction) -> OrientationNoise:
     y_all = extraction.theta_corrected - recorded
     u_all = np.cumsum(inputs.u1_actual)
     index = np.concatenate(blocks)
-    design = np.zeros((index.size, 1 + len(blocks)))
-    design[:, 0] = u_all[index]
-    row = 0
-    for j, block in enumerate(blocks):
-        design[row : row + block.size, 1 + j] = 1.0
-        row += block.size
-    dof = index.size - design.shape[1]
+    dof = index.size - (1 + len(blocks))
     if dof < 1:
         return OrientationNoise(math.nan, 0, math.nan, int(index.size))
-    coef, *_ = np.linalg.lstsq(design, y_all[index], rcond=None)
-    residual = y_all[index] - design @ coef
+    # Least squares with a common slope and one intercept per block, in closed form: the
+    # intercepts take each block's means, the slope fits what is left (Frisch-Waugh).
+    sizes = np.array([block.size for block in blocks])
+    member = np.repeat(np.arange(len(blocks)), sizes)
+    u, y = u_all[index], y_all[index]
+    u_c = u - (np.bincount(member, weights=u) / sizes)[member]
+    y_c = y - (np.bincount(member, weights=y) / sizes)[member]
+    spread = float(u_c @ u_c)
+    # A slope column within rounding of the intercepts' span is dropped, as lstsq's rcond.
+    negligible = (np.finfo(np.float64).eps * index.size) ** 2 * float(u @ u)
+    residual = y_c - (float(u_c @ y_c) / spread) * u_c if spread > negligible else y_c
     ssr = float(residual @ residual)
     lag1 = float(residual[1:] @ residual[:-1] / ssr) if ssr > 0 else 0.0
     return OrientationNoise(math.sqrt(ssr / dof), dof, lag1, int(index.size))

@@ -14,7 +14,12 @@ from formats.run import RunLog
 from replay._types import BoolArray, FloatArray
 from replay.engine import AdaptationInputs
 from replay.mrac import U1Form, p_from_gains, u1_measured, u1_model
-from replay.segments import SegmentTest, is_adaptation_interval, turning_samples
+from replay.segments import (
+    SegmentTest,
+    is_adaptation_interval,
+    straight_intervals,
+    turning_samples,
+)
 from replay.sonar import OrientationSeries, orientation_series
 
 __all__ = [
@@ -220,16 +225,16 @@ def adaptation_inputs(run: RunLog, robot: Robot, u1_form: U1Form, stride: int = 
     allowed = np.zeros(when.size, dtype=bool)
     u1_step = u1_measured(counts - counts_prev, n_per_rev, d, b)
     drive = drive_config(robot)
-    for k in range(when.size):
-        if np.isnan(previous[k]):
-            continue
-        start, stop = int(rows_prev[k]), int(rows[k])
-        if run.commands is not None:
-            allowed[k] = is_adaptation_interval(COMMAND_TEST, run.commands[start:stop])
-            if u1_form is U1Form.MODEL:
-                command_sum = float(run.commands[max(stop - 1, 0)].sum())
-                u1_step[k] = float(u1_model(drive, command_sum, when[k] - previous[k], d, b))
-        else:
+    has_previous = ~np.isnan(previous)
+    if run.commands is not None:
+        allowed = has_previous & straight_intervals(COMMAND_TEST, run.commands, rows_prev, rows)
+        if u1_form is U1Form.MODEL:
+            ks = np.flatnonzero(has_previous)
+            command_sum = run.commands[np.maximum(rows[ks] - 1, 0)].sum(axis=1)
+            u1_step[ks] = u1_model(drive, command_sum, when[ks] - previous[ks], d, b)
+    else:
+        for k in np.flatnonzero(has_previous).tolist():
+            start, stop = int(rows_prev[k]), int(rows[k])
             allowed[k] = _rates_straight(run, slice(start, stop + 1)) and not restart[k]
     if when.size:
         u1_actual[0] = recorded[0] = 0.0

@@ -337,6 +337,63 @@ def _travel_xy(
     )
 
 
+def _travel_y_at(
+    data: RunData,
+    theta: FloatArray,
+    glob: tuple[float, float, float],
+    rows: tuple[IntArray, IntArray],
+) -> tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]:
+    """``Y`` (m) and its derivatives over delta, g, mu, theta0 at the samples ``rows``.
+
+    The ``Y`` half of :func:`_travel_xy`, element for element the same operations (the
+    Jacobian's columns that are sums with exact zeros are left out), and only the cumulative
+    sums are taken over every step: the other arrays are picked at the two sample rows that
+    bracket each measurement. Returns ``((Y[rows[0]], Y[rows[1]]), (dY[rows[0]], dY[rows[1]]))``,
+    the derivatives with shape ``(m, 4)``.
+    """
+    delta, g, mu = glob
+    d, s = data.wheel_steps
+    b = data.wheelbase
+    e, tt = data.encoder_heading, data.travel_sum
+    dth = g * (d + delta * s) / b
+    h = 0.5 * dth
+    mid = theta[:-1] + h
+    chord = np.sinc(h / math.pi)
+    # The series branch where |h| < 1e-4 (nearly every step), the exact one elsewhere only.
+    dchord_dh = -h / 3.0
+    big = np.flatnonzero(~(np.abs(h) < 1e-4))
+    hb = h[big]
+    dchord_dh[big] = (hb * np.cos(hb) - np.sin(hb)) / hb**2
+    dc = 0.5 * mu * (s + delta * d)
+    d_dth0 = g * s / b
+    d_dth1 = (d + delta * s) / b
+    d_mid0 = (g * tt)[:-1] + 0.5 * d_dth0
+    d_mid1 = (e + delta * tt)[:-1] + 0.5 * d_dth1
+    half_dchord = 0.5 * dchord_dh
+    cos_m, sin_m = np.cos(mid), np.sin(mid)
+    a = sin_m * chord
+    bb = dc * cos_m * chord
+    c = dc * sin_m
+    step_y = c * chord
+    columns = (
+        a * (0.5 * mu * d) + bb * d_mid0 + c * (half_dchord * d_dth0),
+        bb * d_mid1 + c * (half_dchord * d_dth1),
+        a * (0.5 * (s + delta * d)),
+        bb,
+    )
+
+    def cumulative(step: FloatArray) -> tuple[FloatArray, FloatArray]:
+        total = np.concatenate([[0.0], np.cumsum(step)])
+        return total[rows[0]], total[rows[1]]
+
+    y = cumulative(step_y)
+    parts = [cumulative(col) for col in columns]
+    return y, (
+        np.column_stack([lo for lo, _ in parts]),
+        np.column_stack([hi for _, hi in parts]),
+    )
+
+
 def _gyro_block(
     data: RunData, theta: FloatArray, jac: FloatArray, bias: float, bias_col: int
 ) -> Block:
@@ -413,10 +470,14 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     d_theta[:, 0], d_theta[:, 1], d_theta[:, 3] = g * tt, e + delta * tt, 1.0
     i, w = _interp(data)
 
+    def between(lo: FloatArray, hi: FloatArray) -> FloatArray:
+        """Linear interpolation from the values at the samples ``i`` and ``i + 1``."""
+        if lo.ndim == 1:
+            return np.asarray((1.0 - w) * lo + w * hi, dtype=np.float64)
+        return np.asarray((1.0 - w)[:, None] * lo + w[:, None] * hi)
+
     def at(values: FloatArray) -> FloatArray:
-        if values.ndim == 1:
-            return np.asarray((1.0 - w) * values[i] + w * values[i + 1], dtype=np.float64)
-        return np.asarray((1.0 - w)[:, None] * values[i] + w[:, None] * values[i + 1])
+        return between(values[i], values[i + 1])
 
     def local(jac4: FloatArray) -> FloatArray:
         out = np.zeros((jac4.shape[0], p))
@@ -436,14 +497,20 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     else:
         blocks = [Block("heading", data.heading, data.heading_sigma, heading_pred, jac_h)]
     if data.kind == "wall" and data.lateral is not None and data.lateral_sigma is not None:
-        _, y, _, d_y = _travel_xy(data, theta, d_theta, (delta, g, mu))
-        m, face = data.mount_offset, theta + beta
-        lat = -data.side * y - m * np.cos(face)
-        d_lat = -data.side * d_y + (m * np.sin(face))[:, None] * d_theta
-        jac_l = local(at(d_lat))
+        # As the full-length form (d_lat = -side dY + m sin(face) d_theta, interpolated),
+        # but every term is formed at the two samples around each measurement only.
+        y_ends, dy_ends = _travel_y_at(data, theta, (delta, g, mu), (i, i + 1))
+        m = data.mount_offset
+        lat, d_lat, lever = [], [], []
+        for rows, y_at, dy_at in zip((i, i + 1), y_ends, dy_ends, strict=True):
+            face = theta[rows] + beta
+            lat.append(-data.side * y_at - m * np.cos(face))
+            lever.append(m * np.sin(face))
+            d_lat.append(-data.side * dy_at + lever[-1][:, None] * d_theta[rows])
+        jac_l = local(between(*d_lat))
         jac_l[:, col["d0"]] = 1.0
-        jac_l[:, col["beta"]] = at(m * np.sin(face))
-        pred = at(lat) + nuis["d0"]
+        jac_l[:, col["beta"]] = between(*lever)
+        pred = between(*lat) + nuis["d0"]
         blocks.append(Block("lateral", data.lateral, data.lateral_sigma, pred, jac_l))
     if data.position is not None and data.position_sigma is not None:
         x_t, y_t, d_x, d_y = _travel_xy(data, theta, d_theta, (delta, g, mu))

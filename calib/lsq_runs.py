@@ -204,17 +204,37 @@ def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float)
     for _ in range(8):
         scale = sig
         facs = gyro_factors(runs, rho)
+        # least_squares asks for the Jacobian at the point it just evaluated: one model
+        # evaluation serves both (the last point only; the model is a pure function of it).
+        memo: dict[bytes, Stacked] = {}
+
+        def model(
+            z: FloatArray, c: FloatArray, f: Whitening, memo: dict[bytes, Stacked]
+        ) -> Stacked:
+            key = np.asarray(z, dtype=np.float64).tobytes()
+            if key not in memo:
+                memo.clear()
+                memo[key] = stack(runs, lay, z, c, f)
+            return memo[key]
 
         def fun(
-            z: FloatArray, s: FloatArray = scale, c: FloatArray = rho, f: Whitening = facs
+            z: FloatArray,
+            s: FloatArray = scale,
+            c: FloatArray = rho,
+            f: Whitening = facs,
+            memo: dict[bytes, Stacked] = memo,
         ) -> FloatArray:
-            now = stack(runs, lay, z, c, f)
+            now = model(z, c, f, memo)
             return np.asarray(now.residual / s[now.group], dtype=np.float64)
 
         def jac(
-            z: FloatArray, s: FloatArray = scale, c: FloatArray = rho, f: Whitening = facs
+            z: FloatArray,
+            s: FloatArray = scale,
+            c: FloatArray = rho,
+            f: Whitening = facs,
+            memo: dict[bytes, Stacked] = memo,
         ) -> FloatArray:
-            now = stack(runs, lay, z, c, f)
+            now = model(z, c, f, memo)
             return np.asarray(now.jac / s[now.group][:, None], dtype=np.float64)
 
         sol = optimize.least_squares(
@@ -222,7 +242,7 @@ def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float)
             xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=200,
         )  # fmt: skip
         x = np.asarray(sol.x, dtype=np.float64)
-        new_rho = gyro_mixtures(runs, stack(runs, lay, x, rho, facs))
+        new_rho = gyro_mixtures(runs, model(x, rho, facs, memo))
         st = stack(runs, lay, x, new_rho)
         new = group_sigmas(st)
         done = bool(np.all(np.abs(new - sig) <= 0.01 * sig)) and _settled(rho, new_rho)

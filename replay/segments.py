@@ -13,7 +13,7 @@ import numpy as np
 from replay._types import ArrayLike, BoolArray
 from replay.errors import ConfigError
 
-__all__ = ["SegmentTest", "is_adaptation_interval", "turning_samples"]
+__all__ = ["SegmentTest", "is_adaptation_interval", "straight_intervals", "turning_samples"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,56 @@ def is_adaptation_interval(test: SegmentTest, commands: ArrayLike) -> bool:
     return bool(
         np.all(turn <= test.max_turn_ratio) and np.all(variation <= test.max_command_variation)
     )
+
+
+def straight_intervals(
+    test: SegmentTest, commands: ArrayLike, starts: ArrayLike, stops: ArrayLike
+) -> BoolArray:
+    """:func:`is_adaptation_interval` of ``commands[starts[j]:stops[j]]`` for every ``j``.
+
+    The same tests in one pass over the samples (cumulative counts, sums and running
+    extremes per interval), so the verdicts equal the per-interval function's: the means
+    are the same sequential sums divided by the counts.
+
+    Args:
+        test: Thresholds.
+        commands: Wheel commands, shape ``(n, 2)`` (counts/s).
+        starts: First sample of each interval, shape ``(m,)``.
+        stops: One past its last sample, shape ``(m,)`` (an empty interval is not straight).
+
+    Returns:
+        Shape ``(m,)``.
+    """
+    r = np.asarray(commands, dtype=np.float64)
+    lo = np.asarray(starts, dtype=np.int64)
+    hi = np.asarray(stops, dtype=np.int64)
+    out = np.zeros(lo.shape, dtype=bool)
+    if r.ndim != 2 or r.shape[1] != 2 or r.shape[0] == 0:
+        return out
+    lo, hi = np.clip(lo, 0, r.shape[0]), np.clip(hi, 0, r.shape[0])
+    used = np.flatnonzero(hi > lo)
+    if used.size == 0:
+        return out
+    with np.errstate(invalid="ignore", divide="ignore"):
+        turn = np.abs(r[:, 0] - r[:, 1]) / (np.abs(r[:, 0]) + np.abs(r[:, 1]))
+    finite = np.all(np.isfinite(r), axis=1)
+    bad = ~finite | ~(turn <= test.max_turn_ratio)  # NaN (a standing sample): not straight
+    n_bad = np.concatenate([[0], np.cumsum(bad)])
+    clean = n_bad[hi[used]] - n_bad[lo[used]] == 0
+    # reduceat over [lo, hi) pairs (a padding row lets hi reach the end): sequential sums
+    # from each interval's first row, as the per-interval mean takes them.
+    padded = np.vstack([r, np.zeros((1, 2))])
+    edges = np.column_stack([lo[used], hi[used]]).ravel()
+    with np.errstate(invalid="ignore", over="ignore"):
+        total = np.add.reduceat(padded, edges, axis=0)[::2]
+        high = np.maximum.reduceat(padded, edges, axis=0)[::2]
+        low = np.minimum.reduceat(padded, edges, axis=0)[::2]
+        mean = total / (hi[used] - lo[used])[:, None]
+        fast = np.all(mean >= test.min_command, axis=1)
+        variation = (high - low) / mean
+        steady = np.all(variation <= test.max_command_variation, axis=1)
+    out[used] = clean & fast & steady
+    return out
 
 
 def turning_samples(test: SegmentTest, commands: ArrayLike) -> BoolArray:
