@@ -69,11 +69,14 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy import optimize
 
 from calib.lsq_model import RunData
 from calib.pooling import Stacked
 from replay._types import FloatArray
+
+ComplexArray = npt.NDArray[np.complex128]
 
 __all__ = [
     "MIN_SAMPLES",
@@ -149,25 +152,41 @@ def _autocovariance(e: FloatArray, max_lag: int) -> FloatArray:
     return np.asarray(np.fft.irfft(f * np.conj(f), size)[: max_lag + 1] / m, dtype=np.float64)
 
 
-def _lag_sums(u: FloatArray, v: FloatArray, max_lag: int) -> FloatArray:
-    """``sum_i (U V^T)_{i, i+l}`` for ``l = 0 .. max_lag`` (FFT cross-correlation)."""
+def _lag_sums(
+    u: FloatArray,
+    v: FloatArray,
+    max_lag: int,
+    fu: ComplexArray | None = None,
+    fv: ComplexArray | None = None,
+) -> FloatArray:
+    """``sum_i (U V^T)_{i, i+l}`` for ``l = 0 .. max_lag`` (FFT cross-correlation).
+
+    ``fu``, ``fv``: the spectra (``rfft`` at the padded size) when already known.
+    """
     m = u.shape[0]
     size = 1 << (2 * m - 1).bit_length()
-    fu = np.fft.rfft(u, size, axis=0)
-    fv = np.fft.rfft(v, size, axis=0)
+    if fu is None:
+        fu = np.fft.rfft(u, size, axis=0)
+    if fv is None:
+        fv = np.fft.rfft(v, size, axis=0)
     cross = np.fft.irfft(np.conj(fu) * fv, size, axis=0)[: max_lag + 1]
     return np.asarray(cross.sum(axis=1), dtype=np.float64)
 
 
-def _expected_lags(q: FloatArray, kq: FloatArray, toeplitz: FloatArray) -> FloatArray:
-    """Lag sums of ``(I - P) K (I - P)``, ``P = Q Q^T``, ``K Q = kq``, ``K``'s own sums."""
+def _expected_lags(
+    q: FloatArray, kq: FloatArray, toeplitz: FloatArray, fq: ComplexArray | None = None
+) -> FloatArray:
+    """Lag sums of ``(I - P) K (I - P)``, ``P = Q Q^T``, ``K Q = kq``, ``K``'s own sums.
+
+    ``fq``: ``q``'s spectrum when already known (the same numbers, computed once).
+    """
     n_lag = toeplitz.size - 1
     small = q.T @ kq
     return np.asarray(
         toeplitz
-        - _lag_sums(q, kq, n_lag)
-        - _lag_sums(kq, q, n_lag)
-        + _lag_sums(q @ small, q, n_lag),
+        - _lag_sums(q, kq, n_lag, fu=fq)
+        - _lag_sums(kq, q, n_lag, fv=fq)
+        + _lag_sums(q @ small, q, n_lag, fv=fq),
         dtype=np.float64,
     )
 
@@ -198,7 +217,7 @@ def _drift_fit(
         toeplitz = (m - lags) * np.exp(-lags * spacing / tau)
         kernel = np.where(steps < m, np.exp(-steps * spacing / tau), 0.0)
         kq = np.fft.irfft(fq * np.fft.rfft(kernel)[:, None], size, axis=0)[:m]
-        drift = _expected_lags(q, kq, toeplitz) / m
+        drift = _expected_lags(q, kq, toeplitz, fq) / m
         design = np.column_stack([white, drift])
         coef, norm = optimize.nnls(design, acov)
         if norm < best[0]:

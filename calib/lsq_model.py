@@ -337,6 +337,10 @@ def _travel_xy(
     )
 
 
+_CHUNK = 8192
+"""Encoder steps per slice in :func:`_travel_y_at`: its temporaries stay small (in cache)."""
+
+
 def _travel_y_at(
     data: RunData,
     theta: FloatArray,
@@ -346,52 +350,48 @@ def _travel_y_at(
     """``Y`` (m) and its derivatives over delta, g, mu, theta0 at the samples ``rows``.
 
     The ``Y`` half of :func:`_travel_xy`, element for element the same operations (the
-    Jacobian's columns that are sums with exact zeros are left out), and only the cumulative
-    sums are taken over every step: the other arrays are picked at the two sample rows that
-    bracket each measurement. Returns ``((Y[rows[0]], Y[rows[1]]), (dY[rows[0]], dY[rows[1]]))``,
-    the derivatives with shape ``(m, 4)``.
+    Jacobian's columns that are sums with exact zeros are left out), formed slice by slice
+    of :data:`_CHUNK` steps; only the cumulative sums run over every step at once, and only
+    their values at the two sample rows that bracket each measurement are kept. Returns
+    ``((Y[rows[0]], Y[rows[1]]), (dY[rows[0]], dY[rows[1]]))``, the derivatives ``(m, 4)``.
     """
     delta, g, mu = glob
-    d, s = data.wheel_steps
+    d_all, s_all = data.wheel_steps
     b = data.wheelbase
-    e, tt = data.encoder_heading, data.travel_sum
-    dth = g * (d + delta * s) / b
-    h = 0.5 * dth
-    mid = theta[:-1] + h
-    chord = np.sinc(h / math.pi)
-    # The series branch where |h| < 1e-4 (nearly every step), the exact one elsewhere only.
-    dchord_dh = -h / 3.0
-    big = np.flatnonzero(~(np.abs(h) < 1e-4))
-    hb = h[big]
-    dchord_dh[big] = (hb * np.cos(hb) - np.sin(hb)) / hb**2
-    dc = 0.5 * mu * (s + delta * d)
-    d_dth0 = g * s / b
-    d_dth1 = (d + delta * s) / b
-    d_mid0 = (g * tt)[:-1] + 0.5 * d_dth0
-    d_mid1 = (e + delta * tt)[:-1] + 0.5 * d_dth1
-    half_dchord = 0.5 * dchord_dh
-    cos_m, sin_m = np.cos(mid), np.sin(mid)
-    a = sin_m * chord
-    bb = dc * cos_m * chord
-    c = dc * sin_m
-    step_y = c * chord
-    columns = (
-        a * (0.5 * mu * d) + bb * d_mid0 + c * (half_dchord * d_dth0),
-        bb * d_mid1 + c * (half_dchord * d_dth1),
-        a * (0.5 * (s + delta * d)),
-        bb,
-    )
-
-    def cumulative(step: FloatArray) -> tuple[FloatArray, FloatArray]:
-        total = np.concatenate([[0.0], np.cumsum(step)])
-        return total[rows[0]], total[rows[1]]
-
-    y = cumulative(step_y)
-    parts = [cumulative(col) for col in columns]
-    return y, (
-        np.column_stack([lo for lo, _ in parts]),
-        np.column_stack([hi for _, hi in parts]),
-    )
+    e_all, tt_all = data.encoder_heading, data.travel_sum
+    n = d_all.size
+    steps = np.empty((5, n))  # Y, then dY over delta, g, mu, theta0, per step
+    for lo in range(0, n, _CHUNK):
+        hi = min(lo + _CHUNK, n)
+        d, s, e, tt = d_all[lo:hi], s_all[lo:hi], e_all[lo:hi], tt_all[lo:hi]
+        dth = g * (d + delta * s) / b
+        h = 0.5 * dth
+        mid = theta[lo:hi] + h
+        chord = np.sinc(h / math.pi)
+        # The series where |h| < 1e-4, the exact form elsewhere only.
+        dchord_dh = -h / 3.0
+        big = np.flatnonzero(~(np.abs(h) < 1e-4))
+        hb = h[big]
+        dchord_dh[big] = (hb * np.cos(hb) - np.sin(hb)) / hb**2
+        dc = 0.5 * mu * (s + delta * d)
+        d_dth0 = g * s / b
+        d_dth1 = (d + delta * s) / b
+        d_mid0 = g * tt + 0.5 * d_dth0
+        d_mid1 = (e + delta * tt) + 0.5 * d_dth1
+        half_dchord = 0.5 * dchord_dh
+        cos_m, sin_m = np.cos(mid), np.sin(mid)
+        a = sin_m * chord
+        bb = dc * cos_m * chord
+        c = dc * sin_m
+        steps[0, lo:hi] = c * chord
+        steps[1, lo:hi] = a * (0.5 * mu * d) + bb * d_mid0 + c * (half_dchord * d_dth0)
+        steps[2, lo:hi] = bb * d_mid1 + c * (half_dchord * d_dth1)
+        steps[3, lo:hi] = a * (0.5 * (s + delta * d))
+        steps[4, lo:hi] = bb
+    total = np.zeros((5, n + 1))
+    np.cumsum(steps, axis=1, out=total[:, 1:])
+    lo_rows, hi_rows = total[:, rows[0]], total[:, rows[1]]
+    return (lo_rows[0], hi_rows[0]), (lo_rows[1:].T.copy(), hi_rows[1:].T.copy())
 
 
 def _gyro_block(
@@ -466,9 +466,13 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
     col = {name: N_GLOBAL + j for j, name in enumerate(names)}
     e, tt = data.encoder_heading, data.travel_sum
     theta = nuis.get("theta0", 0.0) + g * (e + delta * tt)
-    d_theta = np.zeros((data.time.size, 4))  # over delta, g, mu, theta0
-    d_theta[:, 0], d_theta[:, 1], d_theta[:, 3] = g * tt, e + delta * tt, 1.0
     i, w = _interp(data)
+
+    def d_theta_at(rows: IntArray | slice) -> FloatArray:
+        """``d theta`` over delta, g, mu, theta0 at the samples ``rows``, shape ``(m, 4)``."""
+        out = np.zeros((tt[rows].size, 4))
+        out[:, 0], out[:, 1], out[:, 3] = g * tt[rows], e[rows] + delta * tt[rows], 1.0
+        return out
 
     def between(lo: FloatArray, hi: FloatArray) -> FloatArray:
         """Linear interpolation from the values at the samples ``i`` and ``i + 1``."""
@@ -487,7 +491,7 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
         return out
 
     th_m = at(theta)
-    jac_h = local(at(d_theta))
+    jac_h = local(between(d_theta_at(i), d_theta_at(i + 1)))
     beta = nuis.get("beta", 0.0)
     if "beta" in col:
         jac_h[:, col["beta"]] = 1.0
@@ -506,14 +510,14 @@ def run_model(data: RunData, params: ArrayLike) -> tuple[Block, ...]:
             face = theta[rows] + beta
             lat.append(-data.side * y_at - m * np.cos(face))
             lever.append(m * np.sin(face))
-            d_lat.append(-data.side * dy_at + lever[-1][:, None] * d_theta[rows])
+            d_lat.append(-data.side * dy_at + lever[-1][:, None] * d_theta_at(rows))
         jac_l = local(between(*d_lat))
         jac_l[:, col["d0"]] = 1.0
         jac_l[:, col["beta"]] = between(*lever)
         pred = between(*lat) + nuis["d0"]
         blocks.append(Block("lateral", data.lateral, data.lateral_sigma, pred, jac_l))
     if data.position is not None and data.position_sigma is not None:
-        x_t, y_t, d_x, d_y = _travel_xy(data, theta, d_theta, (delta, g, mu))
+        x_t, y_t, d_x, d_y = _travel_xy(data, theta, d_theta_at(slice(None)), (delta, g, mu))
         jac_x, jac_y = local(at(d_x)), local(at(d_y))
         jac_x[:, col["x0"]] = 1.0
         jac_y[:, col["y0"]] = 1.0

@@ -134,3 +134,18 @@ def test_orientation_noise_equals_the_dense_fit(runs):
     assert orientation_noise(none) == reference_orientation_noise(none) or math.isnan(
         orientation_noise(none).sigma
     )
+
+
+def test_lag_sums_with_known_spectra_equal_the_plain_ones():
+    from calib.lsq_hac import _expected_lags
+
+    rng = np.random.default_rng(2)
+    q = np.linalg.qr(rng.normal(size=(300, 3)))[0]
+    kq = rng.normal(size=(300, 3))
+    toeplitz = rng.normal(size=21)
+    fq = np.fft.rfft(q, 1024, axis=0)
+    assert np.array_equal(_expected_lags(q, kq, toeplitz, fq), _expected_lags(q, kq, toeplitz))
+    assert not np.array_equal(
+        _expected_lags(q, kq, toeplitz, np.fft.rfft(kq, 1024, axis=0)),
+        _expected_lags(q, kq, toeplitz),
+    )
