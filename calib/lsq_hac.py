@@ -182,10 +182,13 @@ def _expected_lags(
     """
     n_lag = toeplitz.size - 1
     small = q.T @ kq
+    fkq = None
+    if fq is not None:
+        fkq = np.fft.rfft(kq, 1 << (2 * q.shape[0] - 1).bit_length(), axis=0)
     return np.asarray(
         toeplitz
-        - _lag_sums(q, kq, n_lag, fu=fq)
-        - _lag_sums(kq, q, n_lag, fv=fq)
+        - _lag_sums(q, kq, n_lag, fu=fq, fv=fkq)
+        - _lag_sums(kq, q, n_lag, fu=fkq, fv=fq)
         + _lag_sums(q @ small, q, n_lag, fv=fq),
         dtype=np.float64,
     )
