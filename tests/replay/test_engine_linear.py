@@ -148,6 +148,7 @@ def test_the_test_logs_cover_turns_discards_and_outliers(extractions):
     assert sum(1 for e in extractions.values() if e.inputs.n_steps > 0) >= 15
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", CONFIGS.values(), ids=CONFIGS.keys())
 def test_linear_estimator_agrees_with_the_variants_on_every_test_log(extractions, config):
     for name, extraction in extractions.items():
@@ -229,6 +230,7 @@ def _hypothesis_inputs(draw: st.DrawFn) -> tuple[MracConfig, AdaptationInputs]:
     return MracConfig(law=law, gamma=gamma, gamma_p=gamma_p), inputs
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(_hypothesis_inputs())
 def test_linear_estimator_agrees_with_the_variants_on_generated_inputs(case):
