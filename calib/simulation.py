@@ -12,6 +12,7 @@ import numpy as np
 
 from calib.errors import CalibError
 from calib.robot_config import robot_from_sim, sim_config
+from calib.thinned_logs import write_thinned
 from formats.atomic import atomic_write, output_folder
 from formats.channels import ImuChannel, PoseChannel, ScanChannel
 from formats.errors import OutputError
@@ -24,6 +25,7 @@ from replay.simulator import SimConfig, SimResult
 from replay.steering import SteeringConfig
 
 __all__ = [
+    "LogShape",
     "RunSummary",
     "SimulationReport",
     "run_log_from_sim",
@@ -64,6 +66,35 @@ class SimulationReport:
     summaries: tuple[RunSummary, ...]
     ratio: float
     seed: int
+
+
+@dataclass(frozen=True)
+class LogShape:
+    """Which topics a simulated log carries beside the encoders and sonars, and how often.
+
+    The defaults write what the simulator has: the wheel commands and the ground truth at
+    every control sample (100 Hz in the built-in scenarios).
+
+    Attributes:
+        cmd_rate: Rate of the velocity command topic (Hz), or None for every control sample.
+            The commands are sampled on a ``1/cmd_rate`` grid from the first sample and held
+            in between (zero-order hold), as a robot's ``cmd_vel`` publisher and the importer
+            see them; a CSV log has one row per control sample and writes the held values. A
+            rate at or above the control rate keeps every sample.
+        truth: Whether the ground-truth pose is written.
+    """
+
+    cmd_rate: float | None = None
+    truth: bool = True
+
+    def __post_init__(self) -> None:
+        """Refuse a rate that is not positive and finite.
+
+        Raises:
+            CalibError: ``cmd_rate`` is not a positive finite number.
+        """
+        if self.cmd_rate is not None and not 0.0 < self.cmd_rate < float("inf"):
+            raise CalibError(f"command rate must be positive, got {self.cmd_rate} Hz")
 
 
 def simulate_scenario(
@@ -234,7 +265,11 @@ def run_log_from_sim(result: SimResult, source: str | None = None) -> RunLog:
 
 
 def write_simulated_log(
-    report: SimulationReport, output: Path, robot: Robot | None = None, fmt: str = "csv"
+    report: SimulationReport,
+    output: Path,
+    robot: Robot | None = None,
+    fmt: str = "csv",
+    shape: LogShape | None = None,
 ) -> tuple[Path, Path | None]:
     """Write the scenario's main run as a log, and its robot file beside it.
 
@@ -245,6 +280,8 @@ def write_simulated_log(
             When None, ``<stem>.robot.yaml`` is written beside the log with the nominal
             parameters used.
         fmt: ``csv``, ``mcap``, ``ros1``, ``ros2-sqlite`` or ``ros2-mcap``.
+        shape: Command rate and ground truth of the log (default :class:`LogShape`: both at
+            every control sample).
 
     Returns:
         The log path and the robot file path (None when not written).
@@ -253,12 +290,17 @@ def write_simulated_log(
         OutputError: Either file cannot be written; missing folders are created, and a
             failed run leaves neither file nor the folders it created.
     """
+    shape = shape if shape is not None else LogShape()
     main = report.runs.main
     description = robot if robot is not None else sim_robot(main.config)
     robot_path = None if robot is not None else output.with_name(f"{output.stem}.robot.yaml")
     log_existed = os.path.lexists(output)
+    run, kept = shaped_run(run_log_from_sim(main, str(output)), shape)
     with output_folder(output.parent, output):
-        write_log(output, run_log_from_sim(main, str(output)), description, fmt)
+        if kept is None or fmt == "csv":
+            write_log(output, run, description, fmt)
+        else:
+            write_thinned(output, run, description, fmt, kept)
         if robot_path is None:
             return output, None
         header = (
@@ -273,6 +315,29 @@ def write_simulated_log(
                 _remove(output)
             raise
     return output, robot_path
+
+
+def shaped_run(run: RunLog, shape: LogShape) -> tuple[RunLog, frozenset[int] | None]:
+    """``run`` with the commands held at ``shape.cmd_rate`` and without truth if asked.
+
+    Args:
+        run: A simulated run (commands, if any, at every control sample).
+        shape: The log's shape.
+
+    Returns:
+        The run (a new one; ``run`` is not modified) and the sample times (ns) at which a
+        command message is written, or None when every sample carries one (no
+        ``cmd_rate``, or a run without commands).
+    """
+    if not shape.truth:
+        run = replace(run, truth=None)
+    if shape.cmd_rate is None or run.commands is None or run.time_ns.size == 0:
+        return run, None
+    offset = (run.time_ns - run.time_ns[0]).astype(np.float64) * 1e-9
+    bucket = np.floor(offset * shape.cmd_rate + 1e-6).astype(np.int64)
+    new = np.concatenate([[True], bucket[1:] != bucket[:-1]])
+    held = np.maximum.accumulate(np.where(new, np.arange(new.size), 0))
+    return replace(run, commands=run.commands[held]), frozenset(run.time_ns[new].tolist())
 
 
 def _remove(path: Path) -> None:

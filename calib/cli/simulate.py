@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from calib.cli.common import Quiet, Verbose, echo_json, reported_errors, save_figure, timed
-from calib.simulation import SimulationReport, simulate_scenario, write_simulated_log
+from calib.simulation import LogShape, SimulationReport, simulate_scenario, write_simulated_log
 from formats.robot import load_robot
 from replay.scenarios import Scenario
 from replay.sensors import ImuConfig, LaserConfig, PoseReferenceConfig
@@ -82,6 +82,22 @@ def simulate(
     steer_for: Annotated[
         float, typer.Option(help="Length of each steering correction, s.", min=0.1)
     ] = 2.0,
+    cmd_rate: Annotated[
+        float | None,
+        typer.Option(
+            metavar="HZ",
+            help="Write the velocity commands (-o) at this rate, Hz, held in between "
+            "(default: every 10 ms control sample, 100 Hz).",
+            min=0.1,
+        ),
+    ] = None,
+    truth: Annotated[
+        bool,
+        typer.Option(
+            "--truth/--no-truth",
+            help="Write the ground-truth pose (-o) at every control sample, or not at all.",
+        ),
+    ] = True,
     laser: Annotated[
         bool,
         typer.Option(
@@ -145,6 +161,9 @@ def simulate(
     steering = (
         SteeringConfig(every=steer_every, duration=steer_for) if steer_every is not None else None
     )
+    if output is None and (cmd_rate is not None or not truth):
+        hint = "--cmd-rate" if cmd_rate is not None else "--no-truth"
+        raise typer.BadParameter("shapes the log written with -o; give -o", param_hint=hint)
     if not imu and (gyro_bias != 0.0 or imu_orientation):
         hint = "--gyro-bias" if gyro_bias != 0.0 else "--imu-orientation"
         raise typer.BadParameter("needs --imu", param_hint=hint)
@@ -173,7 +192,9 @@ def simulate(
 
             save_figure(scenario_figure(report), plot)
         written = (
-            write_simulated_log(report, output, description, fmt.value)
+            write_simulated_log(
+                report, output, description, fmt.value, LogShape(cmd_rate=cmd_rate, truth=truth)
+            )
             if output is not None
             else None
         )
