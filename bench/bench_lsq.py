@@ -1,6 +1,7 @@
 """Benchmark: least-squares ratio against its Cramér-Rao bound and the MRAC estimate.
 
-Run on demand: ``python bench/bench_lsq.py [N] [--steer EVERY] [--distance M]``. Simulates N
+Run on demand: ``python bench/bench_lsq.py [N] [--steer EVERY] [--distance M]``, or as
+part ``lsq`` of ``python -m bench`` (its report, N = 40, printed before the table). Simulates N
 seeded 8 m wall runs (3 mm range noise, 5 % outlier readings, fixed gains, true ratio 1.004)
 and prints the RMS error of the lsq ratio, the Cramér-Rao bound with the true inlier noise
 (all information and headings alone; the true noise is the spread of the measurements about
@@ -41,13 +42,13 @@ def inlier_sigma(errors: np.ndarray) -> float:
     return float(np.std(errors[keep]))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("n", nargs="?", type=int, default=40)
     parser.add_argument("--steer", type=float, default=None, help="steering period (s)")
     parser.add_argument("--distance", type=float, default=8.0, help="wall length (m)")
     parser.add_argument("--first-seed", type=int, default=0)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     sonar = WallSonarConfig(noise_sigma=0.003, outlier_probability=0.05)
     steering = SteeringConfig(every=args.steer) if args.steer else None
     config = wall_config(RATIO, adapt=False, sonar=sonar, steering=steering)

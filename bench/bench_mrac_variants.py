@@ -1,7 +1,8 @@
 """Benchmark: MRAC steps for many gain variants in one vectorised pass vs one variant.
 
-Run on demand: ``python bench/bench_mrac_variants.py``. Prints medians and the ratio to the
-single-variant baseline measured in the same run (the machine is shared and noisy).
+Run on demand: ``python bench/bench_mrac_variants.py``, or as part ``mrac_variants`` of
+``python -m bench``. Prints medians and the ratio to the single-variant baseline measured in
+the same run (the machine is shared and noisy).
 """
 
 from __future__ import annotations
@@ -33,6 +34,21 @@ def median_time(gamma: np.ndarray, repeats: int = 15) -> float:
         run(gamma)
         times.append(time.perf_counter() - start)
     return statistics.median(times)
+
+
+def measure(repeats: int) -> list[dict]:
+    """Part ``mrac_variants`` of ``python -m bench``: 64 variants vs one, ms per pass."""
+    one = median_time(np.array([0.02]), repeats)
+    many = median_time(np.logspace(-2, 2, 64), repeats)
+    return [
+        {
+            "case": f"MRAC, 64 gamma variants x {STEPS} steps",
+            "figure": many * 1e3,
+            "unit": "ms",
+            "baseline": "1 variant",
+            "baseline_figure": one * 1e3,
+        }
+    ]
 
 
 def main() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import re
 
@@ -14,7 +15,7 @@ from calib.cli.main import app
 from calib.errors import CalibError, ExitCode
 from calib.plots import scenario_figure
 from calib.robot_config import robot_from_sim
-from calib.simulation import run_log_from_sim, sim_robot, simulate_scenario
+from calib.simulation import LogShape, run_log_from_sim, sim_robot, simulate_scenario
 from formats.robot import ImuParams, LaserParams, Robot
 from replay.sensors import ImuConfig, LaserConfig, PoseReferenceConfig
 
@@ -174,3 +175,117 @@ def test_robot_file_mountings_drive_the_simulated_sensors(tmp_path):
     assert sim_robot(simulate_scenario("wall", distance=2.0).runs.main.config) == robot_from_sim(
         simulate_scenario("wall", distance=2.0).runs.main.config
     )
+
+
+# --cmd-rate and --no-truth: the log's shape (the issue's hour log: Twist 10 Hz, no truth)
+
+SHAPED = ["simulate", "wall", "--distance", "12", "--steer-every", "10", "--no-adapt"]
+BINARY = ["ros1", "ros2-sqlite", "ros2-mcap", "mcap"]
+NAMES = {"ros1": "w.bag", "ros2-sqlite": "w_db3", "ros2-mcap": "w_mcap", "mcap": "w.mcap"}
+
+
+def _messages(path, fmt):
+    """``(topic, log time ns, bytes)`` of every message, read with rosbags or mcap directly."""
+    if fmt == "mcap":
+        from mcap.reader import make_reader
+
+        with path.open("rb") as stream:
+            return [
+                (channel.topic, message.log_time, bytes(message.data))
+                for _, channel, message in make_reader(stream).iter_messages()
+            ]
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+
+
+@pytest.fixture(scope="module")
+def shaped_logs(tmp_path_factory):
+    """The same seeded run written whole and at 10 Hz commands without truth, per format."""
+    logs = {}
+    for fmt in [*BINARY, "csv"]:
+        for shape, extra in (("full", []), ("thin", ["--cmd-rate", "10", "--no-truth"])):
+            folder = tmp_path_factory.mktemp(f"{fmt}-{shape}")
+            path = folder / NAMES.get(fmt, "w.csv")
+            args = [*SHAPED, "--seed", "3", "--format", fmt, "-o", str(path), "-q", *extra]
+            result = runner.invoke(app, args)
+            assert result.exit_code == 0, result.output
+            logs[fmt, shape] = path
+    return logs
+
+
+@pytest.mark.parametrize("fmt", BINARY)
+def test_cmd_rate_keeps_one_command_per_tenth_of_a_second_and_no_truth(shaped_logs, fmt):
+    full = _messages(shaped_logs[fmt, "full"], fmt)
+    thin = _messages(shaped_logs[fmt, "thin"], fmt)
+    start = full[0][1]
+    kept = [m for m in full if m[0] != "/ground_truth/pose"]
+    kept = [m for m in kept if m[0] != "/cmd_vel" or (m[1] - start) % 100_000_000 == 0]
+    # the thinned log is the whole log without truth and without the commands off the
+    # 100 ms grid (the control samples are 10 ms apart from the first): same bytes, same order
+    assert sorted(thin) == sorted(kept)
+    counts = {topic: sum(m[0] == topic for m in thin) for topic in {m[0] for m in full}}
+    samples = counts["/joint_states"]
+    assert counts["/ground_truth/pose"] == 0
+    assert counts["/cmd_vel"] == -(-samples // 10)  # samples 0, 10, 20, ... of n
+    stamps = [m[1] for m in thin if m[0] == "/cmd_vel"]
+    assert set(np.diff(stamps).tolist()) == {100_000_000}  # 10 Hz
+
+
+def test_cmd_rate_holds_the_commands_of_a_csv_log(shaped_logs):
+    import pandas as pd
+
+    full = pd.read_csv(shaped_logs["csv", "full"])
+    thin = pd.read_csv(shaped_logs["csv", "thin"])
+    assert {"x", "y", "theta"} <= set(full.columns)
+    assert not {"x", "y", "theta"} & set(thin.columns)
+    assert len(thin) == len(full)
+    rows = np.arange(len(full))
+    held = full[["cmd_left", "cmd_right"]].to_numpy()[rows - rows % 10]  # sample 10 ms apart
+    np.testing.assert_array_equal(thin[["cmd_left", "cmd_right"]].to_numpy(), held)
+    assert full["cmd_right"].nunique() > thin["cmd_right"].nunique() > 1  # steered: they vary
+
+
+def test_shape_options_need_an_output_and_a_positive_rate():
+    result = runner.invoke(app, ["simulate", "wall", "--cmd-rate", "10"])
+    assert result.exit_code == ExitCode.USAGE
+    assert "-o" in result.output
+    assert runner.invoke(app, ["simulate", "wall", "--no-truth"]).exit_code == ExitCode.USAGE
+    result = runner.invoke(app, ["simulate", "wall", "--cmd-rate", "0", "-o", "x.csv"])
+    assert result.exit_code == ExitCode.USAGE
+    with pytest.raises(CalibError, match="positive"):
+        LogShape(cmd_rate=-1.0)
+
+
+def test_help_documents_the_shape_options_with_units():
+    result = runner.invoke(app, ["simulate", "--help"], terminal_width=200)
+    text = " ".join(result.stdout.split())
+    assert "--cmd-rate" in text
+    assert "HZ" in text
+    assert "--no-truth" in text
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fmt", ["ros2-mcap", "csv"])
+def test_estimate_on_the_thinned_log_agrees_within_its_interval(tmp_path, fmt):
+    # A 100 s steered wall run (true ratio 1.004): the commands at 10 Hz shift the straight
+    # intervals' edges by up to 0.1 s; the estimate must stay inside the whole log's interval
+    # and both intervals must hold the truth.
+    estimates = []
+    for name, extra in (("full", []), ("thin", ["--cmd-rate", "10", "--no-truth"])):
+        path = tmp_path / name / NAMES.get(fmt, "w.csv")
+        args = ["simulate", "wall", "--distance", "40", "--steer-every", "20", "--no-adapt"]
+        args += ["--seed", "1", "--format", fmt, "-o", str(path), "-q", *extra]
+        assert runner.invoke(app, args).exit_code == 0
+        result = runner.invoke(app, ["estimate", str(path), "--json"])
+        assert result.exit_code == 0, result.output
+        estimates.append(json.loads(result.stdout.splitlines()[0]))
+    full, thin = estimates
+    assert full["converged"]
+    assert thin["converged"]
+    for e in (full, thin):
+        assert e["ci95"][0] < 1.004 < e["ci95"][1]
+    assert full["ci95"][0] < thin["ratio"] < full["ci95"][1]
+    assert thin["ci95"][0] < full["ratio"] < thin["ci95"][1]
