@@ -7,16 +7,25 @@ CSV) and beside rosbags' raw iteration of the file (the floor: bytes, nothing de
 
 from __future__ import annotations
 
+import warnings
+
 from bench.baselines import baseline_name, deserialize_all, iterate_raw, message_count
 from bench.inputs import Inputs
 from bench.timing import median_seconds, row
 from calib.robot_config import resolve_robot
+from formats.errors import DamagedLogWarning
 from formats.registry import read_log
 
 
 def _ours(path):
     robot, _ = resolve_robot(path, None)
-    return lambda: read_log(path, robot)
+
+    def read():
+        with warnings.catch_warnings():  # rosbags writes MCAP chunks without CRCs: expected
+            warnings.simplefilter("ignore", DamagedLogWarning)
+            return read_log(path, robot)
+
+    return read
 
 
 def measure(repeats: int, inputs: Inputs | None = None) -> list[dict]:
