@@ -29,6 +29,7 @@ __all__ = [
     "RunSummary",
     "SimulationReport",
     "run_log_from_sim",
+    "shaped_run",
     "sim_robot",
     "simulate_scenario",
     "write_simulated_log",
@@ -334,8 +335,10 @@ def shaped_run(run: RunLog, shape: LogShape) -> tuple[RunLog, frozenset[int] | N
     if shape.cmd_rate is None or run.commands is None or run.time_ns.size == 0:
         return run, None
     offset = (run.time_ns - run.time_ns[0]).astype(np.float64) * 1e-9
-    bucket = np.floor(offset * shape.cmd_rate + 1e-6).astype(np.int64)
+    bucket = np.floor(offset * shape.cmd_rate + 1e-6).astype(np.int64)  # 1e-6: 0.1 s * 10 Hz
     new = np.concatenate([[True], bucket[1:] != bucket[:-1]])
+    if bool(np.all(new)):
+        return run, None
     held = np.maximum.accumulate(np.where(new, np.arange(new.size), 0))
     return replace(run, commands=run.commands[held]), frozenset(run.time_ns[new].tolist())
 

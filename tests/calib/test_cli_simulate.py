@@ -15,7 +15,7 @@ from calib.cli.main import app
 from calib.errors import CalibError, ExitCode
 from calib.plots import scenario_figure
 from calib.robot_config import robot_from_sim
-from calib.simulation import LogShape, run_log_from_sim, sim_robot, simulate_scenario
+from calib.simulation import LogShape, run_log_from_sim, shaped_run, sim_robot, simulate_scenario
 from formats.robot import ImuParams, LaserParams, Robot
 from replay.sensors import ImuConfig, LaserConfig, PoseReferenceConfig
 
@@ -289,3 +289,18 @@ def test_estimate_on_the_thinned_log_agrees_within_its_interval(tmp_path, fmt):
         assert e["ci95"][0] < 1.004 < e["ci95"][1]
     assert full["ci95"][0] < thin["ratio"] < full["ci95"][1]
     assert thin["ci95"][0] < full["ratio"] < thin["ci95"][1]
+
+
+def test_shaped_run_at_the_control_rate_keeps_every_command():
+    run = run_log_from_sim(simulate_scenario("wall", distance=1.0, adapt=False).runs.main)
+    for rate in (100.0, 250.0):
+        same, kept = shaped_run(run, LogShape(cmd_rate=rate))
+        assert kept is None
+        np.testing.assert_array_equal(same.commands, run.commands)
+    thin, kept = shaped_run(run, LogShape(cmd_rate=25.0, truth=False))
+    assert thin.truth is None
+    assert run.truth is not None  # the input is not modified
+    assert kept == frozenset(run.time_ns[::4].tolist())  # 40 ms of 10 ms samples
+    np.testing.assert_array_equal(
+        thin.commands, np.repeat(run.commands[::4], 4, axis=0)[: run.time_ns.size]
+    )
