@@ -232,6 +232,12 @@ def parse(argv: Sequence[str] | None) -> argparse.Namespace:
         default=shlex.join((*HOUR, *ISSUE_SHAPE)),
         help="calib simulate arguments of the log (default: the 1-hour wall run)",
     )
+    parser.add_argument(
+        "--from-json",
+        type=Path,
+        metavar="FILE",
+        help="print the rows of an earlier --json run (with its --repeats) instead of measuring",
+    )
     out = parser.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print the rows as JSON")
     out.add_argument("--markdown", action="store_true", help="print the table for the README")
@@ -257,12 +263,19 @@ def parse(argv: Sequence[str] | None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark; 0, or 1 when a part failed."""
     args = parse(argv)
+    if args.from_json is not None:
+        rows = json.loads(args.from_json.read_text(encoding="utf-8"))
+        return _show(args, rows)
     if "lsq" in args.parts:
         from bench.bench_lsq import main as lsq_main  # noqa: PLC0415 - only when asked
 
         lsq_main([])
     parts = [p for p in args.parts if p not in REPORTS]
-    rows = collect(parts, args.repeats, args.inputs)
+    return _show(args, collect(parts, args.repeats, args.inputs))
+
+
+def _show(args: argparse.Namespace, rows: list[dict]) -> int:
+    """Print (or write into the README) the rows as asked; 1 when a part failed."""
     if args.json:
         print(json.dumps(rows, indent=1))
     elif args.markdown:

@@ -186,3 +186,15 @@ def test_a_tiny_estimate_case_measures_time_and_memory(tmp_path, capsys):
     ]
     assert bare
     assert all(mb < 60 for mb in bare)  # a bare interpreter's own peak, not the forking parent's
+
+
+def test_rows_of_an_earlier_run_print_as_markdown(tmp_path, capsys):
+    rows = [_row("import csv (10 rows)", 2000.0, "rows/s", "pandas.read_csv", 4000.0, "import")]
+    saved = tmp_path / "rows.json"
+    saved.write_text(json.dumps(rows))
+    assert run.main(["--from-json", str(saved), "--markdown", "--repeats", "3"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("Medians of 3 runs on ")
+    assert (
+        "| import | import csv (10 rows) | 2,000 | rows/s | pandas.read_csv | 4,000 | 0.5 |" in out
+    )
