@@ -189,8 +189,9 @@ def machine() -> str:
 def markdown(rows: Sequence[dict], repeats: int, inputs: Inputs) -> str:
     """The README block: the machine, the log, the table."""
     scenario = " ".join(inputs.scenario)
+    runs = f"{repeats} run{'s' if repeats != 1 else ''}"
     return (
-        f"Medians of {repeats} runs on {machine()}; the machine is shared (other jobs ran), "
+        f"Medians of {runs} on {machine()}; the machine is shared (other jobs ran), "
         "so compare each figure with its baseline in the same row (ratio = figure / baseline "
         "figure: above 1 is faster for a rate, below 1 is faster for a time).\n"
         f"The 1-hour log: `calib simulate {scenario}` in each format.\n\n" + markdown_table(rows)
@@ -283,7 +284,7 @@ def _show(args: argparse.Namespace, rows: list[dict]) -> int:
     elif args.write_readme is not None:
         write_readme(args.write_readme, markdown(rows, args.repeats, args.inputs))
     elif rows:
-        print(f"medians of {args.repeats} runs; ratio = figure / baseline figure; {machine()}")
+        print(f"medians of {args.repeats} run(s); ratio = figure / baseline figure; {machine()}")
         print(text_table(rows))
     return 1 if any(str(r["case"]).startswith("failed:") for r in rows) else 0
 
