@@ -13,6 +13,7 @@ import numpy as np
 
 from calib.errors import CalibError
 from calib.robot_config import robot_from_sim, sim_config
+from calib.thinned_logs import write_thinned
 from formats.atomic import atomic_write, output_folder
 from formats.channels import ImuChannel, PoseChannel, ScanChannel
 from formats.errors import OutputError
@@ -25,9 +26,11 @@ from replay.simulator import SimConfig, SimResult
 from replay.steering import SteeringConfig
 
 __all__ = [
+    "LogShape",
     "RunSummary",
     "SimulationReport",
     "run_log_from_sim",
+    "shaped_run",
     "sim_robot",
     "simulate_scenario",
     "write_simulated_log",
@@ -65,6 +68,35 @@ class SimulationReport:
     summaries: tuple[RunSummary, ...]
     ratio: float
     seed: int
+
+
+@dataclass(frozen=True)
+class LogShape:
+    """Which topics a simulated log carries beside the encoders and sonars, and how often.
+
+    The defaults write what the simulator has: the wheel commands and the ground truth at
+    every control sample (100 Hz in the built-in scenarios).
+
+    Attributes:
+        cmd_rate: Rate of the velocity command topic (Hz), or None for every control sample.
+            The commands are sampled on a ``1/cmd_rate`` grid from the first sample and held
+            in between (zero-order hold), as a robot's ``cmd_vel`` publisher and the importer
+            see them; a CSV log has one row per control sample and writes the held values. A
+            rate at or above the control rate keeps every sample.
+        truth: Whether the ground-truth pose is written.
+    """
+
+    cmd_rate: float | None = None
+    truth: bool = True
+
+    def __post_init__(self) -> None:
+        """Refuse a rate that is not positive and finite.
+
+        Raises:
+            CalibError: ``cmd_rate`` is not a positive finite number.
+        """
+        if self.cmd_rate is not None and not 0.0 < self.cmd_rate < float("inf"):
+            raise CalibError(f"command rate must be positive, got {self.cmd_rate} Hz")
 
 
 def simulate_scenario(
@@ -239,6 +271,7 @@ def write_simulated_log(
     output: Path,
     robot: Robot | None = None,
     fmt: str = "csv",
+    shape: LogShape | None = None,
     *,
     start_ns: int = 0,
 ) -> tuple[Path, Path | None]:
@@ -251,6 +284,8 @@ def write_simulated_log(
             When None, ``<stem>.robot.yaml`` is written beside the log with the nominal
             parameters used.
         fmt: ``csv``, ``mcap``, ``ros1``, ``ros2-sqlite`` or ``ros2-mcap``.
+        shape: Command rate and ground truth of the log (default :class:`LogShape`: both at
+            every control sample).
         start_ns: Stamp of the first sample, ns since the epoch (UTC); every stamp of the
             log is shifted by it (``calib simulate --start``; 0: the simulation's clock).
 
@@ -261,12 +296,17 @@ def write_simulated_log(
         OutputError: Either file cannot be written; missing folders are created, and a
             failed run leaves neither file nor the folders it created.
     """
+    shape = shape if shape is not None else LogShape()
     main = report.runs.main
     description = robot if robot is not None else sim_robot(main.config)
     robot_path = None if robot is not None else output.with_name(f"{output.stem}.robot.yaml")
     log_existed = os.path.lexists(output)
+    run, kept = shaped_run(_dated(run_log_from_sim(main, str(output)), start_ns), shape)
     with output_folder(output.parent, output):
-        write_log(output, _dated(run_log_from_sim(main, str(output)), start_ns), description, fmt)
+        if kept is None or fmt == "csv":
+            write_log(output, run, description, fmt)
+        else:
+            write_thinned(output, run, description, fmt, kept)
         if robot_path is None:
             return output, None
         header = (
@@ -300,6 +340,31 @@ def _dated(run: RunLog, start_ns: int) -> RunLog:
         imu=shift(run.imu),
         reference=shift(run.reference),
     )
+
+
+def shaped_run(run: RunLog, shape: LogShape) -> tuple[RunLog, frozenset[int] | None]:
+    """``run`` with the commands held at ``shape.cmd_rate`` and without truth if asked.
+
+    Args:
+        run: A simulated run (commands, if any, at every control sample).
+        shape: The log's shape.
+
+    Returns:
+        The run (a new one; ``run`` is not modified) and the sample times (ns) at which a
+        command message is written, or None when every sample carries one (no
+        ``cmd_rate``, or a run without commands).
+    """
+    if not shape.truth:
+        run = replace(run, truth=None)
+    if shape.cmd_rate is None or run.commands is None or run.time_ns.size == 0:
+        return run, None
+    offset = (run.time_ns - run.time_ns[0]).astype(np.float64) * 1e-9
+    bucket = np.floor(offset * shape.cmd_rate + 1e-6).astype(np.int64)  # 1e-6: 0.1 s * 10 Hz
+    new = np.concatenate([[True], bucket[1:] != bucket[:-1]])
+    if bool(np.all(new)):
+        return run, None
+    held = np.maximum.accumulate(np.where(new, np.arange(new.size), 0))
+    return replace(run, commands=run.commands[held]), frozenset(run.time_ns[new].tolist())
 
 
 def _remove(path: Path) -> None:
