@@ -13,6 +13,8 @@ Parts (``--only PART,...``; default: all but ``lsq``):
 - ``estimator``: the estimator vs the number of orientations K (:mod:`bench.estimator`).
 - ``closed_loop``: closed-loop simulation steps/s (:mod:`bench.closed_loop`).
 - ``replay_variants``, ``mrac_variants``: the older variant benchmarks.
+- ``fleet``: ``calib batch`` logs/s on the process pool (1 and 2 workers) and a local Dask
+  cluster, with the per-log overhead of each (:mod:`bench.fleet`).
 - ``lsq``: the least-squares accuracy study (:mod:`bench.bench_lsq`), printed before the table.
 
 A part not on this checkout shows as one "part not installed" row.
@@ -47,6 +49,7 @@ PARTS: dict[str, tuple[tuple[str, str], ...]] = {
     "closed_loop": (("bench.closed_loop", "measure"),),
     "replay_variants": (("bench.bench_replay_variants", "measure"),),
     "mrac_variants": (("bench.bench_mrac_variants", "measure"),),
+    "fleet": (("bench.fleet", "measure"),),
 }
 """Part name: where its ``measure`` is, in order of preference."""
 
