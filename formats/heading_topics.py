@@ -31,13 +31,15 @@ from __future__ import annotations
 
 import math
 import warnings
-from array import array
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from formats.channels import ImuChannel, PoseChannel, ScanChannel
+from formats.decode_imu import ImuColumns, imus_slow
+from formats.decode_scan import ScanColumns, scans_slow
+from formats.decode_twist import PoseColumns, poses_slow
 from formats.errors import UnknownColumnWarning
 from formats.topic_map import (
     HEADING_TYPES,
@@ -55,8 +57,9 @@ if TYPE_CHECKING:
     from pathlib import Path
 
     from formats.robot import Robot
+    from formats.run import FloatArray, IntArray
 
-__all__ = ["TRUTH_HINTS", "HeadingChoice", "HeadingSeries", "resolve_heading"]
+__all__ = ["TRUTH_HINTS", "Columns", "HeadingChoice", "HeadingSeries", "resolve_heading"]
 
 TRUTH_HINTS = ("truth", "ground")
 """A PoseStamped topic whose name contains one of these is the ground truth, not a source."""
@@ -143,12 +146,17 @@ def resolve_heading(
     )
 
 
-def _finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
+Columns = ScanColumns | ImuColumns | PoseColumns
+"""The decoded columns of a heading-reference topic (one of the three types)."""
 
 
-def _quaternion(q: Any) -> tuple[float, float, float, float]:
-    return float(q.x), float(q.y), float(q.z), float(q.w)
+def _yaws(orientation: FloatArray) -> FloatArray:
+    """Yaw (rad) of ``(n, 4)`` quaternions x, y, z, w; NaN for a non-finite or zero one."""
+    x, y, z, w = (orientation[:, k] for k in range(4))
+    siny, cosy = 2.0 * (w * z + x * y), w * w + x * x - y * y - z * z
+    valid = np.all(np.isfinite(orientation), axis=1) & (x * x + y * y + z * z + w * w > 0)
+    siny = np.where(valid, siny, np.nan)
+    return np.fromiter(map(math.atan2, siny, cosy), dtype=np.float64, count=siny.size)
 
 
 class HeadingSeries:
@@ -157,10 +165,10 @@ class HeadingSeries:
     def __init__(self, path: Path, topic: str, msgtype: str) -> None:
         """Prepare empty columns for ``msgtype`` (one of :data:`HEADING_TYPES`)."""
         self.path, self.topic, self.msgtype = path, topic, msgtype
-        self.time = array("q")
-        width = {LASER_SCAN: 4, IMU: 7}.get(msgtype, 3)
-        self.columns = [array("d") for _ in range(width)]
-        self.ranges, self.beams = array("d"), array("q")
+        self.times: list[IntArray] = []
+        self.values: list[FloatArray] = []
+        self.ranges: list[FloatArray] = []
+        self.beams: list[IntArray] = []
         self.frame_id: str | None = None
         self.skipped = 0
 
@@ -168,48 +176,44 @@ class HeadingSeries:
         """Take one decoded message stamped ``stamp`` (ns).
 
         Raises:
-            AttributeError: A field the type needs is missing.
-            TypeError: A field has the wrong kind of value.
-            ValueError: A field's value cannot be converted to a number.
+            LogFormatError: A field the type needs is missing or has a wrong value.
         """
+        where = f"{self.path}: topic {self.topic}"
+        one = [(stamp, message)]
         if self.msgtype == LASER_SCAN:
-            values = tuple(
-                float(getattr(message, k))
-                for k in ("angle_min", "angle_increment", "range_min", "range_max")
-            )
-            ranges = np.asarray(message.ranges, dtype=np.float64).ravel()
+            self.add_columns(scans_slow(one, where))
         elif self.msgtype == IMU:
-            w = message.angular_velocity
-            rates = (float(w.x), float(w.y), float(w.z))
-            q = _quaternion(message.orientation)
-            covariance = message.orientation_covariance
-            absent = len(covariance) > 0 and float(covariance[0]) == -1.0
-            if absent or not _finite(*q):
-                q = (math.nan,) * 4
-            values = (*q, *rates)
-            ranges = None
+            self.add_columns(imus_slow(one, where))
         else:
-            pose = message.pose.pose if self.msgtype == ODOMETRY else message.pose
-            x, y, z, w = _quaternion(pose.orientation)
-            siny, cosy = 2.0 * (w * z + x * y), w * w + x * x - y * y - z * z
-            if not (_finite(x, y, z, w) and x * x + y * y + z * z + w * w > 0):
-                siny = math.nan
-            values = (float(pose.position.x), float(pose.position.y), math.atan2(siny, cosy))
-            ranges = None
-        needed = values[4:] if self.msgtype == IMU else values
-        limits = self.msgtype != LASER_SCAN or 0.0 <= values[2] <= values[3]
-        if not (_finite(*needed) and limits):
-            self.skipped += 1
-            return
+            self.add_columns(poses_slow(one, where, odometry=self.msgtype == ODOMETRY))
+
+    def add_columns(self, columns: Columns) -> None:
+        """Take the decoded columns of (part of) the topic, in log order."""
+        ranges: FloatArray | None = None
+        beams: IntArray | None = None
+        if isinstance(columns, ScanColumns):
+            values = columns.scalars
+            keep = np.all(np.isfinite(values), axis=1)
+            keep &= (values[:, 2] >= 0.0) & (values[:, 2] <= values[:, 3])
+            rows = np.repeat(keep, columns.beams)
+            ranges, beams = columns.ranges[rows], columns.beams[keep]
+        elif isinstance(columns, ImuColumns):
+            q = columns.orientation
+            absent = (columns.covariance0 == -1.0) | ~np.all(np.isfinite(q), axis=1)
+            q = np.where(absent[:, None], np.nan, q)
+            values = np.column_stack([q, columns.angular_velocity])
+            keep = np.all(np.isfinite(values[:, 4:]), axis=1)
+        else:
+            values = np.column_stack([columns.position, _yaws(columns.orientation)])
+            keep = np.all(np.isfinite(values), axis=1)
+        self.skipped += int(keep.size - np.count_nonzero(keep))
         if self.frame_id is None:
-            header = getattr(message, "header", None)
-            self.frame_id = str(getattr(header, "frame_id", "") or "")
-        self.time.append(stamp)
-        for column, value in zip(self.columns, values, strict=True):
-            column.append(value)
-        if ranges is not None:
-            self.ranges.frombytes(ranges.tobytes())
-            self.beams.append(ranges.size)
+            self.frame_id = columns.frames.first(keep)
+        self.times.append(columns.time_ns[keep])
+        self.values.append(values[keep])
+        if ranges is not None and beams is not None:
+            self.ranges.append(ranges)
+            self.beams.append(beams)
 
     def channels(self) -> tuple[ScanChannel | None, ImuChannel | None, PoseChannel | None]:
         """``(scan, imu, reference)``: the channel of this topic's type, None for the others.
@@ -225,7 +229,7 @@ class HeadingSeries:
                 UnknownColumnWarning,
                 stacklevel=3,
             )
-        t = np.frombuffer(self.time, dtype=np.int64)
+        t = np.concatenate([np.zeros(0, dtype=np.int64), *self.times])
         if t.size == 0:
             raise log_error(
                 self.path,
@@ -233,10 +237,11 @@ class HeadingSeries:
                 "messages",
             )
         order = np.argsort(t, kind="stable")
-        v = np.column_stack([np.frombuffer(c, dtype=np.float64) for c in self.columns])[order]
+        width = {LASER_SCAN: 4, IMU: 7}.get(self.msgtype, 3)
+        v = np.concatenate([np.zeros((0, width)), *self.values])[order]
         frame = self.frame_id or ""
         if self.msgtype == LASER_SCAN:
-            beams = np.frombuffer(self.beams, dtype=np.int64)
+            beams = np.concatenate([np.zeros(0, dtype=np.int64), *self.beams])
             width = int(beams.max(initial=0))
             if t.size * width > max(_PAD_FACTOR * int(beams.sum()), _PAD_FREE):
                 raise log_error(
@@ -248,7 +253,7 @@ class HeadingSeries:
             grid = np.full((t.size, width), np.nan)
             rows = np.repeat(np.arange(t.size), beams)
             starts = np.repeat(np.cumsum(beams) - beams, beams)
-            grid[rows, np.arange(rows.size) - starts] = np.frombuffer(self.ranges, np.float64)
+            grid[rows, np.arange(rows.size) - starts] = np.concatenate([np.zeros(0), *self.ranges])
             scan = ScanChannel(
                 time_ns=t[order],
                 angle_min=v[:, 0],

@@ -13,24 +13,17 @@ checks, recovery of a truncated file, resource limits). Topics of recorded servi
 from __future__ import annotations
 
 import json
-import warnings
-from collections.abc import Collection
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from formats.bags import Progress, sha256_of
-from formats.errors import DamagedLogWarning, LogFormatError
+from formats.errors import LogFormatError
 from formats.limits import DEFAULT_LIMITS, Damage, ReadLimits
+from formats.log_read import LogSource, Progress, Source, read_run, sha256_of
 from formats.mcap_scan import Channel, McapFile
 from formats.msgdefs import Decoders, is_service_event, typestore
-from formats.ros_common import (
-    RunAccumulator,
-    TopicInfo,
-    as_namespace,
-    normalize_type,
-    resolve_topics,
-)
+from formats.ros_values import as_namespace
 from formats.ros_write import atomic_output, ros_events
+from formats.topic_map import normalize_type
 
 if TYPE_CHECKING:
     from formats.robot import Robot
@@ -86,58 +79,16 @@ def read_mcap(
     try:
         with path.open("rb") as stream:
             log = McapFile(path, stream, limits or DEFAULT_LIMITS, damage)
-            info: dict[str, TopicInfo] = {}
-            for cid, channel in log.channels.items():
-                if is_service_event(channel.topic, normalize_type(channel.schema)):
-                    continue
-                old = info.get(channel.topic)
-                total = log.counts.get(cid, 0) + (old.count if old else 0)
-                info[channel.topic] = TopicInfo(
-                    channel.topic, normalize_type(channel.schema), total
-                )
-            decoders: dict[int, Any] = {}
-            undecodable: dict[str, tuple[int, str]] = {}  # topic: (count, first error)
-
-            def decode(cid: int, data: bytes) -> Any:
-                channel = log.channels[cid]
-                if cid not in decoders:
-                    decoders[cid] = _decoder(path, defs, channel)
-                try:
-                    return decoders[cid](data)
-                except Exception as err:  # the decoders raise several unrelated types
-                    if strict:
-                        raise LogFormatError(
-                            f"{path}: topic {channel.topic}: cannot decode message ({err}); "
-                            "refused (strict)"
-                        ) from err
-                    count, first = undecodable.get(channel.topic, (0, str(err)))
-                    undecodable[channel.topic] = (count + 1, first)
-                    return None
-
-            def ids(topics: Collection[str]) -> set[int]:
-                return {cid for cid, c in log.channels.items() if c.topic in topics}
-
-            def peek(topic: str) -> Any:
-                for cid, _, data in log.messages(ids([topic])):
-                    message = decode(cid, data)
-                    if message is not None:
-                        undecodable.pop(topic, None)  # counted again by the full read
-                        return message
-                undecodable.pop(topic, None)
-                return None
-
-            mapping = resolve_topics(path, list(info.values()), robot, peek)
-            acc = RunAccumulator(path, robot, mapping)
-            wanted = ids([t for t in info if acc.wants(t)])
-            total = sum(log.counts.get(cid, 0) for cid in wanted)
-            for done, (cid, log_time, data) in enumerate(log.messages(wanted), 1):
-                message = decode(cid, data)
-                if message is not None:
-                    acc.add(log.channels[cid].topic, log_time, message)
-                if progress is not None and done % 2000 == 0:
-                    progress(done, total)
-            if progress is not None:
-                progress(total, total)
+            run = read_run(
+                path,
+                robot,
+                _source(path, log, defs),
+                "mcap",
+                lambda: sha256_of(path),
+                progress,
+                strict=strict,
+                stacklevel=2,
+            )
     except LogFormatError:
         raise
     except OSError as err:
@@ -146,16 +97,32 @@ def read_mcap(
         raise LogFormatError(
             f"{path}: cannot read MCAP ({type(err).__name__}: {err}); the file may be damaged"
         ) from err
-    for topic, (count, first) in sorted(undecodable.items()):
-        warnings.warn(
-            f"{path}: topic {topic}: {count} damaged messages cannot be decoded (first: "
-            f"{first}); dropped them",
-            DamagedLogWarning,
-            stacklevel=2,
-        )
-    run = acc.finish("mcap", sha256_of(path))
     damage.unchecked_chunks("MCAP")
     return run
+
+
+def _source(path: Path, log: McapFile, defs: Decoders) -> LogSource:
+    """The channels of ``log`` as the shared loop reads them (keys: channel ids)."""
+    sources = [
+        Source(cid, c.topic, normalize_type(c.schema), log.counts.get(cid, 0))
+        for cid, c in log.channels.items()
+        if not is_service_event(c.topic, normalize_type(c.schema))
+    ]
+    decoders: dict[int, Any] = {}
+
+    def decoder(source: Source) -> Any:
+        if source.key not in decoders:
+            decoders[source.key] = _decoder(path, defs, log.channels[source.key])
+        return decoders[source.key]
+
+    def standard(source: Source) -> bool:
+        channel = log.channels[source.key]
+        return channel.encoding == "cdr" and defs.is_standard(channel.topic, channel.definition)
+
+    def messages(wanted: list[Source]) -> Any:
+        return log.messages({s.key for s in wanted})
+
+    return LogSource(sources, messages, decoder, standard, 2, by_identity=False, with_type=False)
 
 
 def write_mcap(path: Path, run: RunLog, robot: Robot, compression: str = "zstd") -> None:

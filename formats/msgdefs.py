@@ -221,6 +221,7 @@ class Decoders:
         """Decoders for bag ``path`` of ROS version ``ros`` (1: ROS 1 bags, 2: CDR)."""
         self.path, self.ros = path, ros
         self._cache: dict[MessageDefinition, Decoder] = {}
+        self._standard: set[MessageDefinition] = set()
         self.own: set[str] = set()
         """Types decoded with the bag's own (non-standard) definition."""
 
@@ -234,7 +235,24 @@ class Decoders:
         found = self._cache.get(definition)
         if found is None:
             found = self._cache[definition] = self._build(topic, definition)
+            if not isinstance(found, _OwnDecoder):
+                self._standard.add(definition)
         return found
+
+    def is_standard(self, topic: str, definition: MessageDefinition) -> bool:
+        """Whether messages of ``definition`` are decoded with the standard definition.
+
+        True when the bag's definition is the standard one, when it carries none, or when
+        its own does not parse (see :meth:`decoder`, which this builds first): the bytes
+        then follow the fixed store's layout and may be read in bulk
+        (:mod:`formats.layout`). False for a bag's own, different definition: its
+        messages are decoded with it, by rosbags.
+
+        Raises:
+            LogFormatError: As :meth:`decoder`.
+        """
+        self.decoder(topic, definition)
+        return definition in self._standard
 
     def _build(self, topic: str, definition: MessageDefinition) -> Decoder:
         msgtype = definition.msgtype
