@@ -162,7 +162,8 @@ def test_hand_built_cdr_bulk_equals_per_message_and_rosbags(msgtype, big):
         else:
             np.testing.assert_array_equal(message.ranges, truth["ranges"])
     bulk = fast(payloads)
-    assert bulk is not None and all(b is not None for b in np.atleast_1d(bulk))
+    items = bulk if isinstance(bulk, tuple) else (bulk,)
+    assert all(b is not None for b in items)
     assert_same(bulk, slow(decoded), f"{msgtype} big={big}")
 
 
@@ -330,5 +331,7 @@ def test_a_damaged_payload_sends_its_topic_message_by_message():
     payloads = _payloads(JOINT_STATE, raws)
     assert joints_fast(payloads, "base_left", "base_right") is None
     store = typestore(2)
-    with pytest.raises(Exception, match="(?i)size|length|deserialize|unpack"):
+    from rosbags.serde import SerdeError
+
+    with pytest.raises(SerdeError):
         store.deserialize_cdr(raws[4], JOINT_STATE)
