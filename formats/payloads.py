@@ -8,9 +8,9 @@ share one layout (:data:`Messages`).
 
 from __future__ import annotations
 
-from array import array
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
+from itertools import islice
 from typing import Any
 
 import numpy as np
@@ -73,26 +73,30 @@ def payloads_of(
     offsets = np.zeros(sizes.size + 1, dtype=np.int64)
     np.cumsum(sizes, out=offsets[1:])
     data = np.frombuffer(b"".join(chunks), dtype=np.uint8)
-    times = np.fromiter(log_ns, dtype=np.int64)
+    times = np.fromiter(log_ns, dtype=np.int64, count=len(chunks))
     return Payloads(topic, msgtype, data, offsets, times, ros, standard)
 
 
 class _Buffer:
-    """One topic's payloads collected so far."""
+    """One topic's payloads collected so far (a few blocks' worth at most)."""
 
     def __init__(self) -> None:
-        self.data = bytearray()
-        self.sizes, self.times, self.which = array("q"), array("q"), array("q")
+        self.chunks: list[bytes] = []
+        self.times: list[int] = []
+        self.which: list[int] = []
+
+
+_BATCH = 2000
 
 
 class Collector:
     """Payloads, log times and sources of the messages of each topic, appended as read.
 
-    Payloads go into one growing buffer per topic (no object per message is kept); a topic
-    can be taken out in blocks while reading (:meth:`full`, :meth:`payloads`), so memory
-    stays bounded by the block size. Sources are the reader's connections or channels (a
-    topic may have several), kept in order of declaration; each message remembers which
-    one it came by.
+    Each message costs two list appends (three for a topic with several sources); a topic
+    is taken out in blocks while reading (:meth:`full`, :meth:`payloads`), so memory stays
+    bounded by the block size. Sources are the reader's connections or channels, kept in
+    order of declaration; each message of a topic with several remembers which one it
+    came by.
     """
 
     def __init__(self, *, by_identity: bool = True) -> None:
@@ -107,14 +111,11 @@ class Collector:
 
     def _bind(self, topic: str) -> None:
         buffer = self._buffers[topic] = _Buffer()
-        for index, key in enumerate(self._topics[topic]):
-            self._slots[self._key(key)] = (
-                buffer.data.extend,
-                buffer.sizes.append,
-                buffer.times.append,
-                buffer.which.append,
-                index,
-            )
+        sources = self._topics[topic]
+        several = buffer.which.append if len(sources) > 1 else None
+        for index, key in enumerate(sources):
+            slot = (buffer.chunks.append, buffer.times.append, several, index)
+            self._slots[self._key(key)] = slot
 
     def source(self, key: Any, topic: str) -> None:
         """Declare a source (connection object or channel id) of ``topic``."""
@@ -130,14 +131,25 @@ class Collector:
         take full topics out with :meth:`full` and :meth:`payloads`).
         """
         slots = self._slots
-        identity = self.by_identity
-        for done, (key, stamp, raw) in enumerate(messages, 1):
-            extend, size, time, which, index = slots[id(key) if identity else key]
-            extend(raw)
-            size(len(raw))
-            time(stamp)
-            which(index)
-            if done % 2000 == 0:
+        items = iter(messages)
+        done = 0
+        while batch := list(islice(items, _BATCH)):
+            if self.by_identity:
+                for key, stamp, raw in batch:
+                    chunk, time, which, index = slots[id(key)]
+                    chunk(raw)
+                    time(stamp)
+                    if which is not None:
+                        which(index)
+            else:
+                for key, stamp, raw in batch:
+                    chunk, time, which, index = slots[key]
+                    chunk(raw)
+                    time(stamp)
+                    if which is not None:
+                        which(index)
+            done += len(batch)
+            if len(batch) == _BATCH:
                 yield done
 
     def topics(self) -> list[str]:
@@ -146,7 +158,7 @@ class Collector:
 
     def full(self, block: int) -> list[str]:
         """Topics holding at least ``block`` messages."""
-        return [t for t, b in self._buffers.items() if len(b.sizes) >= block]
+        return [t for t, b in self._buffers.items() if len(b.times) >= block]
 
     def sources(self, topic: str) -> list[Any]:
         """The declared sources of ``topic`` (index order of :meth:`payloads`' ``which``)."""
@@ -161,9 +173,11 @@ class Collector:
         """
         buffer = self._buffers[topic]
         self._bind(topic)
-        offsets = np.zeros(len(buffer.sizes) + 1, dtype=np.int64)
-        np.cumsum(np.frombuffer(buffer.sizes, dtype=np.int64), out=offsets[1:])
-        data = np.frombuffer(buffer.data, dtype=np.uint8)
-        log_ns = np.frombuffer(buffer.times, dtype=np.int64).copy()
-        index = np.frombuffer(buffer.which, dtype=np.int64).copy()
-        return Payloads(topic, msgtype, data, offsets, log_ns, ros, standard), index
+        payloads = payloads_of(topic, msgtype, buffer.chunks, buffer.times, ros, standard=standard)
+        n = len(payloads)
+        which = (
+            np.asarray(buffer.which, dtype=np.int64).reshape(n)
+            if buffer.which
+            else np.zeros(n, dtype=np.int64)
+        )
+        return payloads, which
