@@ -81,7 +81,7 @@ if TYPE_CHECKING:
         turns_bounds,
     )
     from calib.plans import Plan, plan
-    from calib.replaying import VariantReplay, replay_variants
+    from calib.replaying import VariantReplay, extraction_key, replay_variants, variant_extractions
     from calib.report import Calibration, Report, build_report, calibration_for, path_page, tracks
     from calib.results_dir import (
         estimate_results,
@@ -102,9 +102,11 @@ if TYPE_CHECKING:
         sim_config,
     )
     from calib.simulation import (
+        LogShape,
         RunSummary,
         SimulationReport,
         run_log_from_sim,
+        shaped_run,
         simulate_scenario,
         write_simulated_log,
     )
@@ -169,6 +171,7 @@ __all__ = [
     "InspectResult",
     "LateralError",
     "LengthPlan",
+    "LogShape",
     "LsqEstimate",
     "LsqResult",
     "MethodResult",
@@ -216,6 +219,7 @@ __all__ = [
     "estimate_lsq",
     "estimate_lsq_runs",
     "estimate_results",
+    "extraction_key",
     "find_robot_file",
     "grid",
     "identify_drives",
@@ -254,6 +258,7 @@ __all__ = [
     "run_methods",
     "run_validation",
     "save_results",
+    "shaped_run",
     "sim_config",
     "simulate_scenario",
     "sonar_series",
@@ -263,6 +268,7 @@ __all__ = [
     "turns_bounds",
     "validate",
     "validation_results",
+    "variant_extractions",
     "wall_lateral_error",
     "wall_run_data",
     "write_simulated_log",
@@ -398,6 +404,10 @@ _LAZY: dict[str, str] = {
     "grid": "calib.variants",
     "parse_variant": "calib.variants",
     "robot_for": "calib.variants",
+    "variant_extractions": "calib.replaying",
+    "extraction_key": "calib.replaying",
+    "LogShape": "calib.simulation",
+    "shaped_run": "calib.simulation",
 }
 """The module of each public name (a name that is its own module: that submodule)."""
 

@@ -26,6 +26,12 @@ if TYPE_CHECKING:
     )
     from formats.channels import ImuChannel, PoseChannel, ScanChannel
     from formats.csv_log import CSV_COLUMNS, read_csv_log, unwrap_counts, write_csv_log
+    from formats.decode_gains import GainColumns
+    from formats.decode_imu import ImuColumns
+    from formats.decode_joints import JointColumns
+    from formats.decode_range import RangeColumns
+    from formats.decode_scan import ScanColumns
+    from formats.decode_twist import PoseColumns, TwistColumns
     from formats.errors import (
         DamagedLogWarning,
         ExportError,
@@ -49,6 +55,7 @@ if TYPE_CHECKING:
     from formats.gains import GAINS_SCHEMA_VERSION, GainFile, read_gains, write_gains
     from formats.inspect import MIN_RATE_SPAN_NS, LogInspection, TopicSummary, inspect_log
     from formats.limits import DEFAULT_LIMITS, ReadLimits
+    from formats.log_read import read_run
     from formats.mcap_log import read_mcap, write_mcap
     from formats.msgdefs import Decoders, MessageDefinition, is_service_event, standard_decoder
     from formats.odom_wheels import (
@@ -57,6 +64,7 @@ if TYPE_CHECKING:
         wheel_angles,
         wheel_source,
     )
+    from formats.payloads import Payloads, payloads_of
     from formats.registry import READERS, WRITERS, detect_format, read_log, write_log
     from formats.robot import (
         ROS_KEYS,
@@ -83,6 +91,7 @@ if TYPE_CHECKING:
     from formats.ros_geometry import ControllerGeometry, load_controller_geometry
     from formats.ros_write import HEADING_DEFAULTS
     from formats.run import RunLog, RunMetadata, SonarChannel
+    from formats.topic_decode import decode_topic
     from formats.topic_map import HEADING_TYPES
     from formats.trajectory_files import (
         TRAJECTORY_CSV_HEADER,
@@ -115,11 +124,14 @@ __all__ = [
     "DriveParams",
     "ExportError",
     "FormatError",
+    "GainColumns",
     "GainFile",
     "GainFileError",
     "HeadingParams",
     "ImuChannel",
+    "ImuColumns",
     "ImuParams",
+    "JointColumns",
     "LaserParams",
     "LogFormatError",
     "LogInspection",
@@ -128,8 +140,11 @@ __all__ = [
     "NoWheelSourceError",
     "OdometryGeometry",
     "OutputError",
+    "Payloads",
     "PoseChannel",
+    "PoseColumns",
     "PoseParams",
+    "RangeColumns",
     "ReadLimits",
     "RecordedGains",
     "Robot",
@@ -139,16 +154,19 @@ __all__ = [
     "RunMetadata",
     "RunModelError",
     "ScanChannel",
+    "ScanColumns",
     "SonarChannel",
     "SonarParams",
     "TopicSummary",
     "TopicsParams",
+    "TwistColumns",
     "UnknownColumnWarning",
     "UrdfGeometry",
     "WheelsParams",
     "atomic_write",
     "checkpointed",
     "corrected_multipliers",
+    "decode_topic",
     "detect_format",
     "export_text",
     "inspect_log",
@@ -161,12 +179,14 @@ __all__ = [
     "open_ros2_bag",
     "parse_robot",
     "parse_robot_keys",
+    "payloads_of",
     "read_csv_log",
     "read_gains",
     "read_log",
     "read_mcap",
     "read_ros1",
     "read_ros2",
+    "read_run",
     "robot_yaml",
     "ros2_wal_files",
     "sha256_of",
@@ -278,6 +298,17 @@ _LAZY: dict[str, str] = {
     "is_service_event": "formats.msgdefs",
     "standard_decoder": "formats.msgdefs",
     "open_ros2_bag": "formats.ros2_bag",
+    "Payloads": "formats.payloads",
+    "payloads_of": "formats.payloads",
+    "decode_topic": "formats.topic_decode",
+    "read_run": "formats.log_read",
+    "JointColumns": "formats.decode_joints",
+    "GainColumns": "formats.decode_gains",
+    "TwistColumns": "formats.decode_twist",
+    "PoseColumns": "formats.decode_twist",
+    "RangeColumns": "formats.decode_range",
+    "ImuColumns": "formats.decode_imu",
+    "ScanColumns": "formats.decode_scan",
 }
 """The module of each public name (a name that is its own module: that submodule)."""
 
