@@ -55,6 +55,7 @@ __all__ = [
     "n_params",
     "ratio_crlb",
     "ratio_from_delta",
+    "t_quantile_975",
 ]
 
 
@@ -70,6 +71,20 @@ def ratio_from_delta(delta: float) -> float:
 def delta_from_ratio(ratio: float) -> float:
     """``delta = (q - 1) / (q + 1)`` (dimensionless)."""
     return (ratio - 1.0) / (ratio + 1.0)
+
+
+def t_quantile_975(dof: float) -> float:
+    """Student's t 0.975 quantile for ``dof`` degrees of freedom (dimensionless).
+
+    ``scipy.special.stdtrit(dof, 0.975)``: the function ``scipy.stats.t.ppf`` evaluates, so
+    the same value, without importing ``scipy.stats`` (about 0.75 s). NaN for ``dof <= 0``
+    or NaN, as ``t.ppf``; ``dof = inf`` gives the normal quantile.
+    """
+    from scipy import special  # noqa: PLC0415 - scipy is slow to import
+
+    if not dof > 0.0:
+        return math.nan
+    return float(special.stdtrit(dof, 0.975))
 
 
 def _array(value: ArrayLike) -> FloatArray:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from calib.crlb import t_quantile_975
 from calib.extract import Extraction, adaptation_inputs
 from calib.robot_config import mrac_config
 from formats.robot import Robot
@@ -319,8 +320,6 @@ def estimate_gains(
     Returns:
         The estimate; ``converged`` says whether to trust it.
     """
-    from scipy import stats  # noqa: PLC0415 - scipy is slow to import
-
     lim = limits or EstimateLimits()
     config = mrac_config(robot, law=law, gamma=gamma, gamma_p=gamma_p)
     if extraction is None:
@@ -342,7 +341,7 @@ def estimate_gains(
         noise = seen.sigma
         c_right, contraction = float(gain_from_p(fixed.p)), fixed.contraction
         if seen.dof > 0:
-            t95 = float(stats.t.ppf(0.975, seen.dof))
+            t95 = t_quantile_975(seen.dof)
             half = t95 * noise * float(np.linalg.norm(fixed.weights))
             ci = (float(gain_from_p(fixed.p + half)), float(gain_from_p(fixed.p - half)))
         if seen.correlated:

@@ -53,6 +53,7 @@ from calib.crlb import (
     n_params,
     ratio_crlb,
     ratio_from_delta,
+    t_quantile_975,
 )
 from calib.lsq_model import RunData, RunDataError, robust_sigma, run_data
 from calib.lsq_runs import LsqResult, estimate_lsq_runs
@@ -208,7 +209,7 @@ def estimate_lsq(
     Raises:
         WallRunDataError: Too few measurements for the parameters.
     """
-    from scipy import optimize, stats  # noqa: PLC0415 - scipy is slow to import
+    from scipy import optimize  # noqa: PLC0415 - scipy is slow to import
 
     bk = np.sort(np.asarray(breaks, dtype=np.float64).reshape(-1))
     has_bias = use_distance and heading_bias
@@ -273,7 +274,7 @@ def estimate_lsq(
     except np.linalg.LinAlgError:
         var = math.inf
     sd_delta = math.sqrt(var)
-    half = float(stats.t.ppf(0.975, dof)) * sd_delta
+    half = t_quantile_975(dof) * sd_delta
     slope = 2.0 / (1.0 - delta) ** 2
     bound = ratio_crlb(
         data,

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib.crlb import ratio_from_delta
+from calib.crlb import ratio_from_delta, t_quantile_975
 from calib.lsq_hac import BlockCorrelation, serial_correction
 from calib.lsq_model import RunData, RunDataError
 from calib.pooling import (
@@ -346,12 +346,10 @@ def estimate_lsq_runs(
 def _result(
     runs: Sequence[RunData], lay: Layout, fit: _Fit, refused: list[str], determined: bool
 ) -> LsqResult:
-    from scipy import stats  # noqa: PLC0415 - scipy is slow to import
-
     serial = serial_correction(runs, fit.st, fit.sig, fit.inlier, fit.cov)
     x, cov = fit.x, serial.covariance
-    t_ind = float(stats.t.ppf(0.975, fit.dof))
-    t95 = float(stats.t.ppf(0.975, min(float(fit.dof), serial.dof)))
+    t_ind = t_quantile_975(fit.dof)
+    t95 = t_quantile_975(min(float(fit.dof), serial.dof))
     delta = float(x[0])
     nan2 = (math.nan, math.nan)
     ratio, ci, ci_ind, sigma, crlb = math.nan, nan2, nan2, math.nan, math.nan

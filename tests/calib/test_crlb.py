@@ -15,6 +15,7 @@ from calib.crlb import (
     model_jacobian,
     ratio_crlb,
     ratio_from_delta,
+    t_quantile_975,
 )
 from calib.lsq_model import RunData
 
@@ -219,3 +220,22 @@ def test_gyro_bound_is_the_linear_fit_of_the_increments():
     assert bounds.ratio == pytest.approx(2.0 * math.sqrt(float(inv[0, 0])) * 2e-3, rel=1e-9)
     assert bounds.wheelbase is None
     assert bounds.gyro_bias == pytest.approx(math.sqrt(float(inv[1, 1])) * 2e-3, rel=1e-9)
+
+
+def test_t_quantile_is_scipy_stats_t_ppf_exactly():
+    from scipy import stats
+
+    dof = np.arange(1, 10001)
+    ours = np.array([t_quantile_975(int(d)) for d in dof])
+    np.testing.assert_array_equal(ours, stats.t.ppf(0.975, dof))  # exact, 0 ulp
+    for d in (0.5, 2.7, 1e6, math.inf):
+        assert t_quantile_975(d) == float(stats.t.ppf(0.975, d))
+    # t.ppf at infinite dof is the normal quantile to 1 ulp (stdtrit's own limit form)
+    normal = float(stats.norm.ppf(0.975))
+    assert abs(t_quantile_975(math.inf) - normal) <= math.ulp(normal)
+
+
+@pytest.mark.parametrize("dof", [0, -1, math.nan])
+def test_t_quantile_without_degrees_of_freedom_is_nan(dof):
+    assert math.isnan(t_quantile_975(dof))
+    assert math.isnan(float(__import__("scipy.stats").stats.t.ppf(0.975, dof)))

@@ -5,7 +5,8 @@ runs in a fresh interpreter, as ``python -m calib ...``, and reports the modules
 ``calib --help`` must load no numpy, scipy, pandas, matplotlib, bag library, numba or dask
 (typer renders the help with rich, so rich is allowed). ``calib estimate`` of a CSV needs
 numpy, pandas (``read_csv``) and scipy (``optimize.least_squares`` of the lsq bound and
-``stats.t`` of the 95 % intervals), but never matplotlib, a bag library, numba or dask.
+``special.stdtrit`` of the 95 % intervals), but never matplotlib, a bag library, numba or
+dask, and never ``scipy.stats`` (about 0.75 s to import), in any log format.
 ``calib report`` draws, so it loads matplotlib.
 """
 
@@ -85,6 +86,43 @@ def test_estimate_of_a_csv_loads_no_plotting_and_no_bag_library(tmp_path):
     loaded = _probe(tmp_path, "cli", "estimate", str(SAMPLE), "-q")
     assert {"numpy", "pandas"} <= loaded  # it did read the CSV
     assert loaded & set(NOT_FOR_A_CSV) == set()
+
+
+# As PROBE, but the full names of the loaded modules (``scipy.stats``, not ``scipy``).
+PROBE_FULL = PROBE.replace('{m.split(".")[0] for m in sys.modules}', "set(sys.modules)")
+
+
+def _probe_full(tmp_path: Path, *args: str) -> set[str]:
+    out = tmp_path / "probe_full.json"
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE_FULL, str(out), "cli", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    seen = json.loads(out.read_text())
+    assert seen["status"] == 0, done.stderr
+    return set(seen["modules"])
+
+
+def test_the_full_probe_sees_a_submodule(tmp_path):
+    assert PROBE_FULL != PROBE
+    loaded = _probe_full(tmp_path, "estimate", str(SAMPLE), "-q")
+    assert {"scipy.optimize", "scipy.special", "pandas.io.parsers"} <= loaded
+
+
+@pytest.mark.parametrize(
+    "log", ["wall_taped.csv", "wall_taped.mcap", "wall_taped.bag", "wall_taped_ros2"]
+)
+@pytest.mark.parametrize("method", ["mrac", "lsq", "all"])
+def test_estimate_never_loads_scipy_stats(tmp_path, log, method):
+    loaded = _probe_full(
+        tmp_path, "estimate", str(ROOT / "sample_logs" / log), "--method", method, "-q"
+    )
+    assert "scipy.optimize" in loaded  # it did fit
+    assert {m for m in loaded if m == "scipy.stats" or m.startswith("scipy.stats.")} == set()
 
 
 def test_report_loads_matplotlib(tmp_path):
