@@ -72,6 +72,8 @@ from replay._types import FloatArray
 
 __all__ = [
     "BIAS_REFUSED",
+    "BOUND_TOL",
+    "FIT_TOL",
     "MAX_BIAS_INFLATION",
     "MAX_RELATIVE_SD",
     "RATIO_REFUSED",
@@ -89,6 +91,10 @@ RATIO_REFUSED = "no forward travel: the ratio is not observable"
 SCALE_POOR = "the positions do not determine the absolute scale"
 MAX_RELATIVE_SD = 0.01
 MAX_BIAS_INFLATION = 5.0
+FIT_TOL = 1e-14
+"""``least_squares`` tolerances of the estimate (the ``lsq`` method)."""
+BOUND_TOL = 1e-8
+"""Tolerances where only the bound is used: it moves by < 1e-3 relative (tests)."""
 _TINY = 1e-12
 Whitening = tuple[FloatArray | None, ...]
 
@@ -195,11 +201,18 @@ def _loss(st: Stacked) -> Callable[[FloatArray], FloatArray]:
     return loss
 
 
-def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float) -> _Fit:
+def _fit(
+    runs: Sequence[RunData],
+    lay: Layout,
+    f_scale: float,
+    threshold: float,
+    tol: float,
+    start: tuple[FloatArray, Stacked],
+) -> _Fit:
+    """The robust rounds from ``start``: the start vector and the model there."""
     from scipy import optimize  # noqa: PLC0415 - scipy is slow to import
 
-    x = start_vector(runs, lay)
-    st = stack(runs, lay, x)
+    x, st = start
     rho = st.rho
     sig = group_sigmas(st)
     for _ in range(8):
@@ -240,7 +253,7 @@ def _fit(runs: Sequence[RunData], lay: Layout, f_scale: float, threshold: float)
 
         sol = optimize.least_squares(
             fun, x, jac=jac, loss=_loss(st), f_scale=f_scale, x_scale="jac",
-            xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=200,
+            xtol=tol, ftol=tol, gtol=tol, max_nfev=200,
         )  # fmt: skip
         x = np.asarray(sol.x, dtype=np.float64)
         new_rho = gyro_mixtures(runs, model(x, rho, facs, memo))
@@ -292,6 +305,7 @@ def estimate_lsq_runs(
     gyro_bias: bool = True,
     f_scale: float = 1.5,
     outlier_threshold: float = 4.0,
+    tol: float = FIT_TOL,
 ) -> LsqResult:
     """Pooled maximum-likelihood estimate over runs of one robot (module docstring).
 
@@ -304,6 +318,9 @@ def estimate_lsq_runs(
         gyro_bias: Whether gyro runs get a rate bias (else it is taken as 0).
         f_scale: Huber threshold in noise sigmas.
         outlier_threshold: Residual (MAD sigmas) beyond which a measurement is an outlier.
+        tol: ``xtol``, ``ftol`` and ``gtol`` of each ``least_squares`` round (dimensionless):
+            :data:`FIT_TOL` for the estimate; :data:`BOUND_TOL` where only the Cramér-Rao
+            bound is wanted (``mrac``'s, printed with two digits).
 
     Raises:
         RunDataError: No runs, different nominal wheelbases, or too few measurements.
@@ -323,10 +340,11 @@ def estimate_lsq_runs(
     collinear, fit = False, None
     while fit is None:
         lay = layout(runs, wheelbase=fit_g, scale=fit_mu, gyro_bias=fit_bias)
-        st0 = stack(runs, lay, start_vector(runs, lay))
+        x0 = start_vector(runs, lay)
+        st0 = stack(runs, lay, x0)  # a pure function of x0: the fit starts from it too
         bad_g, bad_mu, _ = _refusals(lay, weighted_jacobian(st0, group_sigmas(st0)), 10.0)
         if not (bad_g or bad_mu):
-            fit = _fit(runs, lay, f_scale, outlier_threshold)
+            fit = _fit(runs, lay, f_scale, outlier_threshold, tol, (x0, st0))
             bad_g, bad_mu, collinear = _refusals(
                 lay, weighted_jacobian(fit.st, fit.sig, fit.inlier)
             )

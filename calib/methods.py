@@ -30,7 +30,7 @@ from calib.estimate import Estimate, EstimateLimits, estimate_gains
 from calib.extract import recorded_p
 from calib.lsq_hac import BlockCorrelation
 from calib.lsq_model import run_data
-from calib.lsq_runs import WHEELBASE_REFUSED, LsqResult, estimate_lsq_runs
+from calib.lsq_runs import BOUND_TOL, FIT_TOL, WHEELBASE_REFUSED, LsqResult, estimate_lsq_runs
 from calib.lsq_verdicts import LsqLimits, lsq_verdict, lsq_warnings
 from calib.sources import absolute_measurements
 from formats.absolute import AbsoluteSeries
@@ -213,9 +213,14 @@ def supported_methods(run: RunLog, robot: Robot, series: AbsoluteSeries | None) 
 
 
 def _lsq_backend(
-    runs: Sequence[RunLog], robots: Sequence[Robot], sensor: str | None = None
+    runs: Sequence[RunLog],
+    robots: Sequence[Robot],
+    sensor: str | None = None,
+    tol: float = FIT_TOL,
 ) -> LsqResult:
     """The pooled least-squares estimate over the runs' heading sources (or ``sensor``).
+
+    ``tol``: the fit's tolerances (:func:`calib.lsq_runs.estimate_lsq_runs`).
 
     Raises:
         CalibError: A run without a usable heading source, too few measurements, runs of
@@ -225,7 +230,7 @@ def _lsq_backend(
         run_data(run, robot, absolute_measurements(run, robot, sensor))
         for run, robot in zip(runs, robots, strict=True)
     ]
-    return estimate_lsq_runs(data)
+    return estimate_lsq_runs(data, tol=tol)
 
 
 def _bound_only(
@@ -234,11 +239,14 @@ def _bound_only(
     """The least-squares fit for ``mrac``'s Cramér-Rao bound only: it never fails the MRAC.
 
     Numerical trouble on a degenerate log (and its warnings) means no bound, not an error.
+    Only the bound is used, so the fit stops at :data:`calib.lsq_runs.BOUND_TOL` (the bound
+    moves by < 1e-3 relative, tests/calib/test_methods_bound.py): the other fields of the
+    result are those of that looser fit.
     """
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            return _lsq_backend(runs, robots, sensor)
+            return _lsq_backend(runs, robots, sensor, BOUND_TOL)
     except (CalibError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
         return CalibError(f"no Cramér-Rao bound: {err}")
 
