@@ -28,18 +28,20 @@ if TYPE_CHECKING:
 __all__ = ["clean_run"]
 
 _PLAIN = b"0123456789+-.eEinf,\n"  # a clean log's body holds nothing else (no quotes, spaces)
+_NL, _COMMA = ord("\n"), ord(",")
 _NEVER_EMPTY = frozenset(CSV_COLUMNS) - set(SONAR)  # a clean log has a number in each
 
 
-def _cells_fit(raw: bytes, cells: int, *, may_be_empty: bool) -> bool:
+def _cells_fit(raw: bytes, cells: int, counts: tuple[int, int], *, may_be_empty: bool) -> bool:
     """Whether no line of ``raw`` (no quotes in it) holds more than ``cells`` cells.
 
-    When the last column never has an empty cell in a clean log, a row with fewer cells
-    leaves it empty and is refused later, so every line holding exactly ``cells - 1``
-    commas follows from the total count; otherwise each line is counted.
+    ``counts``: the numbers of commas and of line ends in ``raw``. When the last column
+    never has an empty cell in a clean log, a row with fewer cells leaves it empty and is
+    refused later, so every line holding exactly ``cells - 1`` commas follows from the
+    total count; otherwise each line is counted.
     """
     if not may_be_empty:
-        return raw.count(b",") == (cells - 1) * raw.count(b"\n")
+        return counts[0] == (cells - 1) * counts[1]
     return max(line.count(b",") for line in raw.split(b"\n")) < cells
 
 
@@ -57,7 +59,13 @@ def clean_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLo
     import pandas as pd  # noqa: PLC0415
 
     end = raw.find(b"\n")
-    if end < 0 or not raw.endswith(b"\n") or raw.find(b"\n\n", end) >= 0:
+    if end < 0 or not raw.endswith(b"\n"):
+        return None
+    # The byte scans over numpy views (a few times faster than bytes.find/count on a long
+    # log): a blank line is two adjacent line ends after the header's.
+    octets = np.frombuffer(raw, dtype=np.uint8)
+    line_end = octets == _NL
+    if bool(np.any(line_end[end:-1] & line_end[end + 1 :])):
         return None
     head = raw[:end]
     if len(raw.translate(None, _PLAIN)) != len(head.translate(None, _PLAIN)):
@@ -68,7 +76,8 @@ def clean_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLo
         return None
     if "" in names or len(set(names)) != len(names) or not set(REQUIRED) <= set(names):
         return None
-    if not _cells_fit(raw, len(names), may_be_empty=names[-1] not in _NEVER_EMPTY):
+    counts = (int(np.count_nonzero(octets == _COMMA)), int(np.count_nonzero(line_end)))
+    if not _cells_fit(raw, len(names), counts, may_be_empty=names[-1] not in _NEVER_EMPTY):
         return None
     known = [n for n in names if n in CSV_COLUMNS]
     try:
@@ -76,8 +85,7 @@ def clean_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLo
             warnings.simplefilter("error", pd.errors.ParserWarning)
             frame = pd.read_csv(
                 io.BytesIO(raw),
-                header=None,
-                skiprows=1,
+                header=0,  # replaced by ``names`` (faster than skipping the row)
                 names=names,
                 dtype=np.float64,
                 index_col=False,
