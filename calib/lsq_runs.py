@@ -54,7 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib.crlb import ratio_from_delta, t_quantile_975
-from calib.lsq_hac import BlockCorrelation, serial_correction
+from calib.lsq_hac import BlockCorrelation, SerialCorrection, serial_correction
 from calib.lsq_model import RunData, RunDataError
 from calib.pooling import (
     Layout,
@@ -306,6 +306,7 @@ def estimate_lsq_runs(
     f_scale: float = 1.5,
     outlier_threshold: float = 4.0,
     tol: float = FIT_TOL,
+    serial: bool = True,
 ) -> LsqResult:
     """Pooled maximum-likelihood estimate over runs of one robot (module docstring).
 
@@ -321,6 +322,10 @@ def estimate_lsq_runs(
         tol: ``xtol``, ``ftol`` and ``gtol`` of each ``least_squares`` round (dimensionless):
             :data:`FIT_TOL` for the estimate; :data:`BOUND_TOL` where only the Cramér-Rao
             bound is wanted (``mrac``'s, printed with two digits).
+        serial: Widen the covariance for serially correlated residuals (module docstring,
+            step 4); False where only the bound is wanted: it never depends on it (step 5),
+            and the result then has the independent covariance, ``interval_inflation`` 1
+            and no ``residual_correlation``.
 
     Raises:
         RunDataError: No runs, different nominal wheelbases, or too few measurements.
@@ -358,13 +363,22 @@ def estimate_lsq_runs(
             refused.append(SCALE_POOR)
     if collinear:
         refused.append(BIAS_REFUSED)
-    return _result(runs, lay, fit, refused, not collinear)
+    return _result(runs, lay, fit, refused, not collinear, serial)
 
 
 def _result(
-    runs: Sequence[RunData], lay: Layout, fit: _Fit, refused: list[str], determined: bool
+    runs: Sequence[RunData],
+    lay: Layout,
+    fit: _Fit,
+    refused: list[str],
+    determined: bool,
+    widen: bool,
 ) -> LsqResult:
-    serial = serial_correction(runs, fit.st, fit.sig, fit.inlier, fit.cov)
+    serial = (
+        serial_correction(runs, fit.st, fit.sig, fit.inlier, fit.cov)
+        if widen
+        else SerialCorrection(fit.cov, 1.0, (), math.inf)
+    )
     x, cov = fit.x, serial.covariance
     t_ind = t_quantile_975(fit.dof)
     t95 = t_quantile_975(min(float(fit.dof), serial.dof))

@@ -217,10 +217,13 @@ def _lsq_backend(
     robots: Sequence[Robot],
     sensor: str | None = None,
     tol: float = FIT_TOL,
+    *,
+    serial: bool = True,
 ) -> LsqResult:
     """The pooled least-squares estimate over the runs' heading sources (or ``sensor``).
 
-    ``tol``: the fit's tolerances (:func:`calib.lsq_runs.estimate_lsq_runs`).
+    ``tol``, ``serial``: the fit's tolerances and whether it widens for correlated residuals
+    (:func:`calib.lsq_runs.estimate_lsq_runs`).
 
     Raises:
         CalibError: A run without a usable heading source, too few measurements, runs of
@@ -230,7 +233,7 @@ def _lsq_backend(
         run_data(run, robot, absolute_measurements(run, robot, sensor))
         for run, robot in zip(runs, robots, strict=True)
     ]
-    return estimate_lsq_runs(data, tol=tol)
+    return estimate_lsq_runs(data, tol=tol, serial=serial)
 
 
 def _bound_only(
@@ -241,12 +244,13 @@ def _bound_only(
     Numerical trouble on a degenerate log (and its warnings) means no bound, not an error.
     Only the bound is used, so the fit stops at :data:`calib.lsq_runs.BOUND_TOL` (the bound
     moves by < 1e-3 relative, tests/calib/test_methods_bound.py): the other fields of the
-    result are those of that looser fit.
+    result are those of that looser fit, without the widening for correlated residuals
+    (the bound never depends on it).
     """
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            return _lsq_backend(runs, robots, sensor, BOUND_TOL)
+            return _lsq_backend(runs, robots, sensor, BOUND_TOL, serial=False)
     except (CalibError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
         return CalibError(f"no Cramér-Rao bound: {err}")
 

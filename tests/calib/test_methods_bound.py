@@ -33,8 +33,10 @@ REL = 1e-3
 def _bounds(run: RunLog, robot: Robot) -> tuple[float, float]:
     data = [run_data(run, robot, absolute_measurements(run, robot, "sonar"))]
     full = estimate_lsq_runs(data, tol=FIT_TOL).crlb
-    loose = estimate_lsq_runs(data, tol=BOUND_TOL).crlb
-    return full, loose
+    loose = estimate_lsq_runs(data, tol=BOUND_TOL, serial=False)
+    assert loose.crlb == estimate_lsq_runs(data, tol=BOUND_TOL).crlb  # serial: no effect
+    assert loose.residual_correlation == ()
+    return full, loose.crlb
 
 
 def test_the_bound_tolerance_is_looser_than_the_fit():
