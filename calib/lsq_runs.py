@@ -96,6 +96,8 @@ FIT_TOL = 1e-14
 BOUND_TOL = 1e-8
 """Tolerances where only the bound is used: it moves by < 1e-3 relative (tests)."""
 _TINY = 1e-12
+_MEMO = 4
+"""Model evaluations kept per ``least_squares`` round (the solution is among them)."""
 Whitening = tuple[FloatArray | None, ...]
 
 
@@ -219,7 +221,9 @@ def _fit(
         scale = sig
         facs = gyro_factors(runs, rho)
         # least_squares asks for the Jacobian at the point it just evaluated: one model
-        # evaluation serves both (the last point only; the model is a pure function of it).
+        # evaluation serves both, and the solution (often not the last point tried: a
+        # rejected step) is evaluated again below. The model is a pure function of the
+        # point, so the last _MEMO points are kept.
         memo: dict[bytes, Stacked] = {}
 
         def model(
@@ -227,7 +231,8 @@ def _fit(
         ) -> Stacked:
             key = np.asarray(z, dtype=np.float64).tobytes()
             if key not in memo:
-                memo.clear()
+                while len(memo) >= _MEMO:
+                    del memo[next(iter(memo))]  # the oldest
                 memo[key] = stack(runs, lay, z, c, f)
             return memo[key]
 
