@@ -29,6 +29,7 @@ __all__ = ["clean_run"]
 
 _PLAIN = b"0123456789+-.eEinf,\n"  # a clean log's body holds nothing else (no quotes, spaces)
 _NL, _COMMA = ord("\n"), ord(",")
+_SCAN = 1 << 20  # bytes per slice of the byte scan
 _NEVER_EMPTY = frozenset(CSV_COLUMNS) - set(SONAR)  # a clean log has a number in each
 
 
@@ -43,6 +44,26 @@ def _cells_fit(raw: bytes, cells: int, counts: tuple[int, int], *, may_be_empty:
     if not may_be_empty:
         return counts[0] == (cells - 1) * counts[1]
     return max(line.count(b",") for line in raw.split(b"\n")) < cells
+
+
+def _scan(raw: bytes) -> tuple[bool, tuple[int, int]]:
+    """Whether ``raw`` has a blank line, and its numbers of commas and of line ends.
+
+    A blank line: two adjacent line ends. Over numpy views of :data:`_SCAN` bytes at a
+    time (a few times faster than ``bytes.find`` and ``bytes.count`` on a long log; the
+    temporaries stay small). No blank line can end at the header's line end (the first),
+    so the whole file is scanned.
+    """
+    octets = np.frombuffer(raw, dtype=np.uint8)
+    blank, commas, ends = False, 0, 0
+    for lo in range(0, octets.size, _SCAN):
+        part = octets[lo : lo + _SCAN + 1]  # one byte of overlap: a pair across the seam
+        line_end = part == _NL
+        blank = blank or bool(np.any(line_end[:-1] & line_end[1:]))
+        own = min(_SCAN, part.size)
+        ends += int(np.count_nonzero(line_end[:own]))
+        commas += int(np.count_nonzero(part[:own] == _COMMA))
+    return blank, (commas, ends)
 
 
 def clean_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLog | None:
@@ -61,11 +82,8 @@ def clean_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLo
     end = raw.find(b"\n")
     if end < 0 or not raw.endswith(b"\n"):
         return None
-    # The byte scans over numpy views (a few times faster than bytes.find/count on a long
-    # log): a blank line is two adjacent line ends after the header's.
-    octets = np.frombuffer(raw, dtype=np.uint8)
-    line_end = octets == _NL
-    if bool(np.any(line_end[end:-1] & line_end[end + 1 :])):
+    blank, counts = _scan(raw)
+    if blank:
         return None
     head = raw[:end]
     if len(raw.translate(None, _PLAIN)) != len(head.translate(None, _PLAIN)):
@@ -76,7 +94,6 @@ def clean_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLo
         return None
     if "" in names or len(set(names)) != len(names) or not set(REQUIRED) <= set(names):
         return None
-    counts = (int(np.count_nonzero(octets == _COMMA)), int(np.count_nonzero(line_end)))
     if not _cells_fit(raw, len(names), counts, may_be_empty=names[-1] not in _NEVER_EMPTY):
         return None
     known = [n for n in names if n in CSV_COLUMNS]
