@@ -28,19 +28,42 @@ if TYPE_CHECKING:
 __all__ = ["clean_run"]
 
 _PLAIN = b"0123456789+-.eEinf,\n"  # a clean log's body holds nothing else (no quotes, spaces)
+_NL, _COMMA = ord("\n"), ord(",")
+_SCAN = 1 << 20  # bytes per slice of the byte scan
 _NEVER_EMPTY = frozenset(CSV_COLUMNS) - set(SONAR)  # a clean log has a number in each
 
 
-def _cells_fit(raw: bytes, cells: int, *, may_be_empty: bool) -> bool:
+def _cells_fit(raw: bytes, cells: int, counts: tuple[int, int], *, may_be_empty: bool) -> bool:
     """Whether no line of ``raw`` (no quotes in it) holds more than ``cells`` cells.
 
-    When the last column never has an empty cell in a clean log, a row with fewer cells
-    leaves it empty and is refused later, so every line holding exactly ``cells - 1``
-    commas follows from the total count; otherwise each line is counted.
+    ``counts``: the numbers of commas and of line ends in ``raw``. When the last column
+    never has an empty cell in a clean log, a row with fewer cells leaves it empty and is
+    refused later, so every line holding exactly ``cells - 1`` commas follows from the
+    total count; otherwise each line is counted.
     """
     if not may_be_empty:
-        return raw.count(b",") == (cells - 1) * raw.count(b"\n")
+        return counts[0] == (cells - 1) * counts[1]
     return max(line.count(b",") for line in raw.split(b"\n")) < cells
+
+
+def _scan(raw: bytes) -> tuple[bool, tuple[int, int]]:
+    """Whether ``raw`` has a blank line, and its numbers of commas and of line ends.
+
+    A blank line: two adjacent line ends. Over numpy views of :data:`_SCAN` bytes at a
+    time (a few times faster than ``bytes.find`` and ``bytes.count`` on a long log; the
+    temporaries stay small). No blank line can end at the header's line end (the first),
+    so the whole file is scanned.
+    """
+    octets = np.frombuffer(raw, dtype=np.uint8)
+    blank, commas, ends = False, 0, 0
+    for lo in range(0, octets.size, _SCAN):
+        part = octets[lo : lo + _SCAN + 1]  # one byte of overlap: a pair across the seam
+        line_end = part == _NL
+        blank = blank or bool(np.any(line_end[:-1] & line_end[1:]))
+        own = min(_SCAN, part.size)
+        ends += int(np.count_nonzero(line_end[:own]))
+        commas += int(np.count_nonzero(part[:own] == _COMMA))
+    return blank, (commas, ends)
 
 
 def clean_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLog | None:
@@ -57,7 +80,10 @@ def clean_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLo
     import pandas as pd  # noqa: PLC0415
 
     end = raw.find(b"\n")
-    if end < 0 or not raw.endswith(b"\n") or raw.find(b"\n\n", end) >= 0:
+    if end < 0 or not raw.endswith(b"\n"):
+        return None
+    blank, counts = _scan(raw)
+    if blank:
         return None
     head = raw[:end]
     if len(raw.translate(None, _PLAIN)) != len(head.translate(None, _PLAIN)):
@@ -68,7 +94,7 @@ def clean_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLo
         return None
     if "" in names or len(set(names)) != len(names) or not set(REQUIRED) <= set(names):
         return None
-    if not _cells_fit(raw, len(names), may_be_empty=names[-1] not in _NEVER_EMPTY):
+    if not _cells_fit(raw, len(names), counts, may_be_empty=names[-1] not in _NEVER_EMPTY):
         return None
     known = [n for n in names if n in CSV_COLUMNS]
     try:
@@ -76,8 +102,7 @@ def clean_run(raw: bytes, path: Path, robot: Robot | None, sha256: str) -> RunLo
             warnings.simplefilter("error", pd.errors.ParserWarning)
             frame = pd.read_csv(
                 io.BytesIO(raw),
-                header=None,
-                skiprows=1,
+                header=0,  # replaced by ``names`` (faster than skipping the row)
                 names=names,
                 dtype=np.float64,
                 index_col=False,
