@@ -126,6 +126,25 @@ class RobotDrift:
         return None
 
 
+def _date_notes(series: RobotSeries, analysed: tuple[StoreRow, ...]) -> list[str]:
+    """What the series' dates rest on: undated calibrations, file times."""
+    notes = []
+    undated = [r for r in series.rows if r.verdict == "converged" and r.start_ns is None]
+    if undated:
+        notes.append(
+            f"{len(undated)} converged calibration{'s' if len(undated) > 1 else ''} of "
+            f"{series.robot_id} without a date (the log gave none): left out"
+        )
+    by_file_time = [r for r in analysed if r.date_source == "file_time"]
+    if by_file_time:
+        notes.append(
+            f"{len(by_file_time)} of the {len(analysed)} dates of {series.robot_id} are the "
+            "logs' file modification times (no stamp after 2000, no date in the name): a "
+            "copy changes them, and with them the order"
+        )
+    return notes
+
+
 def analyse(series: RobotSeries, bound: float, config: DriftConfig | None = None) -> RobotDrift:
     """Change detection and the bound for one robot (see the module).
 
@@ -136,7 +155,7 @@ def analyse(series: RobotSeries, bound: float, config: DriftConfig | None = None
     """
     config = config if config is not None else DriftConfig()
     usable = list(series.usable)
-    notes: list[str] = []
+    notes: list[str] = list(series.notes)
     start, source = 0, "first"
     if series.baseline_sha256 is not None:
         found = [i for i, r in enumerate(usable) if r.log_sha256 == series.baseline_sha256]
@@ -148,6 +167,7 @@ def analyse(series: RobotSeries, bound: float, config: DriftConfig | None = None
                 f"is not among its converged {series.method} calibrations: the first one is used"
             )
     analysed = tuple(usable[start:])
+    notes.extend(_date_notes(series, analysed))
     days = np.array(
         [((r.start_ns or 0) - (analysed[0].start_ns or 0)) / NS_PER_DAY for r in analysed]
     )

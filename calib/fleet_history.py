@@ -1,16 +1,18 @@
 """The fleet results store, read: each robot's calibrations in date order.
 
-The store is the SQLite file ``calib batch`` writes (schema version 1, described in the
-README's fleet section): a ``results`` table, one row per (log, robot file, method,
-parameters), and a ``baselines`` table naming each robot's baseline row. This module only
-reads it, except :func:`set_baseline`, which writes one ``baselines`` row in a transaction.
+The store is the SQLite file ``calib batch`` writes (:mod:`calib.fleet_store`, opened with
+its :func:`~calib.fleet_store.open_store`): a ``results`` table, one row per (log, robot
+file, method, parameters), and a ``baselines`` table naming each robot's baseline row. This
+module only reads it, except :func:`set_baseline`, which writes one ``baselines`` row in a
+transaction.
 
 A robot's series is one row per log: of one method (``--method``, else ``auto`` when the robot
 has it, else the method of its most recently written row) and one parameter set (``--params``,
-else that of the method's most recently written row); a log calibrated with several robot
-files counts once, by its most recently written row. Rows are ordered by the log's date
-(``start_ns``), then its SHA-256; rows without a date come last and are left out of the
-statistics.
+else that of the method's most recently written row) and one robot file (that of the most
+recently written of those rows: a series never mixes two robot files' geometry; the logs
+calibrated only with another robot file are left out, and the series' notes say how many).
+Rows are ordered by the log's date (``start_ns``), then its SHA-256; rows without a date
+come last and are left out of the statistics.
 """
 
 from __future__ import annotations
@@ -18,39 +20,30 @@ from __future__ import annotations
 import json
 import math
 import sqlite3
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from pathlib import Path
 from typing import Any
 
 from calib.drift import Z95
-from calib.errors import CalibError
+from calib.errors import CalibError, ExitCode
+from calib.fleet_store import NotInStoreError, read_rows
 
 __all__ = [
-    "STORE_VERSION",
+    "ParamsError",
     "RobotSeries",
-    "StoreError",
     "StoreRow",
     "iso_date",
-    "open_store",
     "robot_ids",
     "robot_series",
     "set_baseline",
 ]
 
-STORE_VERSION = 1
-"""``PRAGMA user_version`` of the results store this module reads."""
 
-_COLUMNS = (
-    "log_sha256, robot_sha256, method, params, robot_id, log_path, start_ns, date_source, "
-    "ratio, ratio_low, ratio_high, sigma_over_crlb, verdict, reason, finished_ns"
-)
+class ParamsError(CalibError, ValueError):
+    """``--params`` is not JSON (a usage error)."""
 
-
-class StoreError(CalibError, ValueError):
-    """The results store is missing, not a store, or does not hold what was asked for."""
+    exit_code = ExitCode.USAGE
 
 
 def _float(value: Any) -> float:
@@ -96,27 +89,16 @@ class StoreRow:
     finished_ns: int
 
     @classmethod
-    def from_record(cls, record: tuple[Any, ...]) -> StoreRow:
-        """A row from the columns of ``_COLUMNS``, in that order."""
-        (sha, robot_sha, method, params, robot_id, path, start, source) = record[:8]
-        ratio, low, high, soc, verdict, reason, finished = record[8:]
-        return cls(
-            log_sha256=str(sha),
-            robot_sha256=str(robot_sha),
-            method=str(method),
-            params=str(params),
-            robot_id=str(robot_id),
-            log_path=str(path),
+    def from_row(cls, row: Mapping[str, Any]) -> StoreRow:
+        """A row from :func:`calib.fleet_store.read_rows`' dict (NULL numbers as NaN)."""
+        start = row["start_ns"]
+        fields: dict[str, Any] = {f: str(row[f]) for f in _TEXT}
+        fields.update({f: _float(row[f]) for f in _NUMBERS})
+        fields.update(
             start_ns=int(start) if start is not None else None,
-            date_source=str(source),
-            ratio=_float(ratio),
-            ratio_low=_float(low),
-            ratio_high=_float(high),
-            sigma_over_crlb=_float(soc),
-            verdict=str(verdict),
-            reason=str(reason),
-            finished_ns=int(finished),
+            finished_ns=int(row["finished_ns"]),
         )
+        return cls(**fields)
 
     @property
     def sigma(self) -> float:
@@ -139,6 +121,20 @@ class StoreRow:
         return iso_date(self.start_ns)
 
 
+_TEXT = (
+    "log_sha256",
+    "robot_sha256",
+    "method",
+    "params",
+    "robot_id",
+    "log_path",
+    "date_source",
+    "verdict",
+    "reason",
+)
+_NUMBERS = ("ratio", "ratio_low", "ratio_high", "sigma_over_crlb")
+
+
 def iso_date(ns: int | None) -> str | None:
     """``ns`` since the epoch as ``YYYY-MM-DDTHH:MM:SSZ`` (None stays None)."""
     if ns is None:
@@ -157,6 +153,8 @@ class RobotSeries:
         rows: The rows, by date (undated last).
         baseline_sha256: The log the ``baselines`` table names for this robot, or None.
         methods: Every method the store holds for the robot.
+        notes: What the series left out or rests on (another robot file's logs, the
+            built-in geometry).
     """
 
     robot_id: str
@@ -165,44 +163,12 @@ class RobotSeries:
     rows: tuple[StoreRow, ...]
     baseline_sha256: str | None
     methods: tuple[str, ...]
+    notes: tuple[str, ...] = ()
 
     @property
     def usable(self) -> tuple[StoreRow, ...]:
         """The rows the statistics use (:attr:`StoreRow.usable`), in date order."""
         return tuple(r for r in self.rows if r.usable)
-
-
-@contextmanager
-def open_store(path: Path, *, write: bool = False) -> Iterator[sqlite3.Connection]:
-    """Open the results store ``path`` (read-only unless ``write``) and check its schema.
-
-    Raises:
-        StoreError: No such file, not an SQLite database, another schema version, or no
-            ``results`` table.
-    """
-    if not path.is_file():
-        raise StoreError(f"{path}: no results store (calib batch writes it)")
-    uri = path.resolve().as_uri() + ("?mode=rw" if write else "?mode=ro")
-    try:
-        conn = sqlite3.connect(uri, uri=True, isolation_level=None)
-    except sqlite3.Error as err:
-        raise StoreError(f"{path}: cannot open the results store: {err}") from err
-    try:
-        try:
-            version = int(conn.execute("PRAGMA user_version").fetchone()[0])
-            tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
-        except sqlite3.DatabaseError as err:
-            raise StoreError(f"{path}: not a results store: {err}") from err
-        if version != STORE_VERSION or "results" not in tables:
-            raise StoreError(
-                f"{path}: not a results store of schema version {STORE_VERSION} "
-                f"(user_version {version}, tables: {', '.join(sorted(tables)) or 'none'})"
-            )
-        yield conn
-    except sqlite3.Error as err:
-        raise StoreError(f"{path}: cannot read the results store: {err}") from err
-    finally:
-        conn.close()
 
 
 def robot_ids(conn: sqlite3.Connection) -> tuple[str, ...]:
@@ -236,22 +202,18 @@ def robot_series(
             the method's most recently written row).
 
     Raises:
-        StoreError: No rows for the robot, its method or its parameters; ``params`` is not
-            JSON.
+        NotInStoreError: No rows for the robot, its method or its parameters.
+        ParamsError: ``params`` is not JSON.
     """
-    records = conn.execute(
-        f"SELECT {_COLUMNS} FROM results WHERE robot_id = ?",  # noqa: S608 - constant columns
-        (robot_id,),
-    ).fetchall()
-    rows = [StoreRow.from_record(tuple(r)) for r in records]
+    rows = [StoreRow.from_row(r) for r in read_rows(conn, robot_id)]
     if not rows:
-        raise StoreError(f"no calibrations of robot {robot_id!r} in the store")
+        raise NotInStoreError(f"no calibrations of robot {robot_id!r} in the store")
     methods = tuple(sorted({r.method for r in rows}))
     latest = max(rows, key=lambda r: (r.finished_ns, r.log_sha256))
     chosen = method if method is not None else ("auto" if "auto" in methods else latest.method)
     rows = [r for r in rows if r.method == chosen]
     if not rows:
-        raise StoreError(
+        raise NotInStoreError(
             f"robot {robot_id!r} has no calibrations of method {chosen!r} "
             f"(it has: {', '.join(methods)})"
         )
@@ -259,20 +221,33 @@ def robot_series(
         try:
             wanted = json.loads(params)
         except ValueError as err:
-            raise StoreError(f"--params is not JSON: {err}") from err
+            raise ParamsError(f"--params is not JSON: {err}") from err
         rows = [r for r in rows if _same_params(r.params, wanted)]
         if not rows:
-            raise StoreError(f"robot {robot_id!r} has no {chosen} calibrations with {params}")
+            raise NotInStoreError(f"robot {robot_id!r} has no {chosen} calibrations with {params}")
     else:
         newest = max(rows, key=lambda r: (r.finished_ns, r.log_sha256)).params
         rows = [r for r in rows if r.params == newest]
-    by_log: dict[str, StoreRow] = {}
-    for r in sorted(rows, key=lambda r: (r.finished_ns, r.robot_sha256)):
-        by_log[r.log_sha256] = r  # the most recently written row of each log wins
+    robot_file = max(rows, key=lambda r: (r.finished_ns, r.log_sha256)).robot_sha256
+    logs = {r.log_sha256 for r in rows}
+    by_log = {r.log_sha256: r for r in rows if r.robot_sha256 == robot_file}
     ordered = sorted(
         by_log.values(),
         key=lambda r: (r.start_ns is None, r.start_ns or 0, r.log_sha256),
     )
+    notes = []
+    if len(logs) > len(by_log):
+        notes.append(
+            f"{len(logs) - len(by_log)} of {robot_id}'s logs were calibrated only with "
+            f"another robot file than its latest calibration's "
+            f"({robot_file[:12] or 'the built-in geometry'}): left out (calib batch with "
+            "the current robot file calibrates them)"
+        )
+    if not robot_file:
+        notes.append(
+            f"{robot_id}'s calibrations ran on the built-in geometry (no robot file): "
+            "they are only as right as its wheelbase and wheel diameter"
+        )
     return RobotSeries(
         robot_id=robot_id,
         method=chosen,
@@ -280,24 +255,15 @@ def robot_series(
         rows=tuple(ordered),
         baseline_sha256=_baseline_of(conn, robot_id),
         methods=methods,
+        notes=tuple(notes),
     )
 
 
 def _baseline_of(conn: sqlite3.Connection, robot_id: str) -> str | None:
-    tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
-    if "baselines" not in tables:
-        return None
     found = conn.execute(
         "SELECT log_sha256 FROM baselines WHERE robot_id = ?", (robot_id,)
     ).fetchone()
     return str(found[0]) if found is not None else None
-
-
-_BASELINES = """CREATE TABLE IF NOT EXISTS baselines (
-    robot_id    TEXT PRIMARY KEY,
-    log_sha256  TEXT NOT NULL,
-    set_ns      INTEGER NOT NULL
-)"""
 
 
 def set_baseline(
@@ -319,25 +285,25 @@ def set_baseline(
         The baseline row.
 
     Raises:
-        StoreError: No such row among the robot's converged rows, or an ambiguous prefix.
+        NotInStoreError: No such row among the robot's converged rows, or an ambiguous prefix.
     """
     usable = series.usable
     if log_sha256 is None:
         if not usable:
-            raise StoreError(f"robot {series.robot_id!r} has no converged calibration")
+            raise NotInStoreError(f"robot {series.robot_id!r} has no converged calibration")
         row = usable[-1]
     else:
         wanted = log_sha256.strip().lower()
         matches = [r for r in series.rows if len(wanted) >= 8 and r.log_sha256.startswith(wanted)]
         if len(matches) != 1:
-            raise StoreError(
+            raise NotInStoreError(
                 f"robot {series.robot_id!r} has {'no' if not matches else 'several'} "
                 f"{series.method} calibrations of a log whose SHA-256 starts with {wanted!r}"
                 + (" (give at least 8 characters)" if len(wanted) < 8 else "")
             )
         row = matches[0]
         if not row.usable:
-            raise StoreError(
+            raise NotInStoreError(
                 f"robot {series.robot_id!r}: the calibration of {row.log_path} is "
                 f"{row.verdict.replace('_', ' ')}"
                 + ("" if row.start_ns is not None else " (undated)")
@@ -345,7 +311,6 @@ def set_baseline(
             )
     conn.execute("BEGIN IMMEDIATE")
     try:
-        conn.execute(_BASELINES)
         conn.execute(
             "INSERT OR REPLACE INTO baselines (robot_id, log_sha256, set_ns) VALUES (?, ?, ?)",
             (series.robot_id, row.log_sha256, now_ns),

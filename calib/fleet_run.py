@@ -116,7 +116,8 @@ class BatchSummary:
             with the same robot file: computed once, under the first one's path).
         computed: Logs calibrated by this run (one row written each).
         verdicts: ``(verdict, count)`` of the computed logs.
-        problems: ``(log, verdict, reason)`` of every computed log that did not converge.
+        problems: ``(log, verdict, reason)`` of every computed log that did not converge,
+            or converged with a warning (the built-in geometry, a damaged log).
         unreadable: ``(log, reason)`` of logs that could not be hashed (no key, no row).
         lost: ``(log, reason)`` of tasks the executor lost (no row; the next run computes
             them).
@@ -334,8 +335,7 @@ def run_batch(
     started = time.perf_counter()
     params = params_json(options.law, options.gamma)
     keyed, unreadable = _keyed(logs, options.method, params)
-    conn = open_store(store)
-    try:
+    with open_store(store) as conn:
         have = stored_keys(conn, retry_failed=options.retry_failed)
         todo, seen, skipped = [], set(have), 0
         for item in keyed:
@@ -364,13 +364,11 @@ def run_batch(
                 else:
                     insert_row(conn, _row(item, result))
                     counts[result["verdict"]] += 1
-                    if result["verdict"] != "converged":
+                    if result["verdict"] != "converged" or result["reason"]:
                         problems.append((str(item.log.path), result["verdict"], result["reason"]))
                 if progress is not None:
                     done = sum(counts.values()) + len(lost)
                     progress(done, counts["failed"] + len(lost), len(todo))
-    finally:
-        conn.close()
     return BatchSummary(
         store=store,
         executor=options.executor,

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import json
 import sqlite3
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from calib.errors import CalibError
 from formats.atomic import atomic_write
@@ -23,12 +24,15 @@ from formats.atomic import atomic_write
 __all__ = [
     "COLUMNS",
     "KEY_COLUMNS",
+    "NOT_TASK_COLUMNS",
     "SCHEMA",
     "SCHEMA_VERSION",
     "TIMING_COLUMNS",
     "VERDICTS",
+    "NotInStoreError",
     "ResultKey",
     "StoreError",
+    "StoreMode",
     "export_parquet",
     "insert_row",
     "open_store",
@@ -99,6 +103,10 @@ COLUMNS: tuple[str, ...] = (
 KEY_COLUMNS: tuple[str, ...] = COLUMNS[:4]
 """The primary key: a log is calibrated once per robot file, method and parameters."""
 
+NOT_TASK_COLUMNS: tuple[str, ...] = (*KEY_COLUMNS, "robot_id", "log_path", "finished_ns")
+"""Columns the coordinator fills in (the key, the robot, the path, when it wrote the row);
+the worker's task gives the others (:data:`calib.fleet_tasks.TASK_COLUMNS`)."""
+
 TIMING_COLUMNS: tuple[str, ...] = ("duration_s", "finished_ns")
 """Columns that differ between two runs of the same batch (everything else is identical)."""
 
@@ -121,6 +129,16 @@ class StoreError(CalibError, OSError):
     """The results store cannot be opened, read or written, or is not a store (exit 3)."""
 
 
+class NotInStoreError(StoreError, LookupError):
+    """The store does not hold what was asked for: a robot, a method, a log (exit 3)."""
+
+
+StoreMode = Literal["read", "write", "create"]
+"""How :func:`open_store` opens: ``read`` (read-only, never created: ``calib history``,
+``calib drift``), ``write`` (an existing store, read-write: ``calib drift --set-baseline``)
+or ``create`` (created when missing: ``calib batch``)."""
+
+
 def params_json(law: str | None, gamma: float | None) -> str:
     """The canonical ``params`` of an estimate: its law and gain overrides, sorted keys.
 
@@ -129,43 +147,71 @@ def params_json(law: str | None, gamma: float | None) -> str:
     return json.dumps({"gamma": gamma, "law": law}, sort_keys=True, separators=(",", ":"))
 
 
-def _connect(path: Path) -> sqlite3.Connection:
+def _connect(path: Path, mode: StoreMode) -> sqlite3.Connection:
+    if mode != "create" and not path.is_file():
+        raise StoreError(f"{path}: no results store (calib batch writes it)")
     try:
-        conn = sqlite3.connect(path, isolation_level=None, timeout=30.0)
+        if mode == "create":
+            return sqlite3.connect(path, isolation_level=None, timeout=30.0)
+        uri = path.resolve().as_uri() + ("?mode=ro" if mode == "read" else "?mode=rw")
+        return sqlite3.connect(uri, uri=True, isolation_level=None, timeout=30.0)
     except sqlite3.Error as err:
         raise StoreError(f"{path}: cannot open the results store ({err})") from err
-    return conn
 
 
-def open_store(path: Path) -> sqlite3.Connection:
-    """Open (creating it when missing) the results store, in autocommit mode.
+def _tables(conn: sqlite3.Connection) -> list[str]:
+    return sorted(str(r[0]) for r in conn.execute("SELECT name FROM sqlite_master"))
 
-    Raises:
-        StoreError: Not an SQLite file, a store of a newer schema, a ``results`` table of
-            other columns, or a file that cannot be opened or written.
-    """
-    conn = _connect(path)
-    try:
-        version = int(conn.execute("PRAGMA user_version").fetchone()[0])
-        if version > SCHEMA_VERSION:
-            raise StoreError(
-                f"{path}: a results store of schema {version}, newer than this calib's "
-                f"({SCHEMA_VERSION}); upgrade calib"
-            )
+
+def _check_schema(conn: sqlite3.Connection, path: Path, mode: StoreMode) -> None:
+    """Refuse a newer or foreign store; ``create`` makes the tables of a new one."""
+    version = int(conn.execute("PRAGMA user_version").fetchone()[0])
+    if version > SCHEMA_VERSION:
+        raise StoreError(
+            f"{path}: a results store of schema {version} (user_version {version}), newer "
+            f"than this calib's ({SCHEMA_VERSION}); upgrade calib"
+        )
+    tables = _tables(conn)
+    store = version == SCHEMA_VERSION and "results" in tables
+    if mode == "create" or (mode == "write" and store):
         conn.execute("PRAGMA journal_mode = WAL")
-        conn.executescript(SCHEMA)
+        conn.executescript(SCHEMA)  # idempotent: fills in a missing baselines table
         if version == 0:
             conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
-        found = tuple(row[1] for row in conn.execute("PRAGMA table_info(results)"))
-        if found != COLUMNS:
-            raise StoreError(f"{path}: its results table has other columns than a store's")
+    elif not store:
+        raise StoreError(
+            f"{path}: not a results store of schema version {SCHEMA_VERSION} "
+            f"(user_version {version}, tables: {', '.join(tables) or 'none'})"
+        )
+    found = tuple(row[1] for row in conn.execute("PRAGMA table_info(results)"))
+    if found != COLUMNS:
+        raise StoreError(f"{path}: its results table has other columns than a store's")
+
+
+@contextmanager
+def open_store(path: Path, mode: StoreMode = "create") -> Iterator[sqlite3.Connection]:
+    """The results store ``path``, open in autocommit mode for the ``with`` block.
+
+    Args:
+        path: The SQLite file.
+        mode: ``read``, ``write`` or ``create`` (see :data:`StoreMode`).
+
+    Raises:
+        StoreError: No such file (``read``, ``write``), not an SQLite file, a store of
+            another schema, a ``results`` table of other columns, a file that cannot be
+            opened or written; an SQLite error inside the block.
+    """
+    conn = _connect(path, mode)
+    try:
+        try:
+            _check_schema(conn, path, mode)
+        except sqlite3.Error as err:
+            raise StoreError(f"{path}: not a results store ({err})") from err
+        yield conn
     except sqlite3.Error as err:
+        raise StoreError(f"{path}: cannot use the results store ({err})") from err
+    finally:
         conn.close()
-        raise StoreError(f"{path}: not a results store ({err})") from err
-    except StoreError:
-        conn.close()
-        raise
-    return conn
 
 
 def stored_keys(conn: sqlite3.Connection, *, retry_failed: bool = False) -> set[ResultKey]:
@@ -206,11 +252,16 @@ def insert_row(conn: sqlite3.Connection, row: Mapping[str, Any]) -> None:
         raise StoreError(f"cannot write to the results store ({err})") from err
 
 
-def read_rows(conn: sqlite3.Connection) -> list[dict[str, Any]]:
-    """Every row, as dicts of :data:`COLUMNS`, ordered by robot, date and log."""
+def read_rows(conn: sqlite3.Connection, robot_id: str | None = None) -> list[dict[str, Any]]:
+    """Every row (of one robot, when given), as dicts of :data:`COLUMNS`.
+
+    Ordered by robot, date, log, method and parameters.
+    """
+    where, args = (" WHERE robot_id = ?", (robot_id,)) if robot_id is not None else ("", ())
     cursor = conn.execute(
-        f"SELECT {', '.join(COLUMNS)} FROM results "  # noqa: S608
-        "ORDER BY robot_id, start_ns, log_sha256, method, params"
+        f"SELECT {', '.join(COLUMNS)} FROM results{where} "  # noqa: S608
+        "ORDER BY robot_id, start_ns, log_sha256, method, params",
+        args,
     )
     return [dict(zip(COLUMNS, values, strict=True)) for values in cursor]
 

@@ -20,6 +20,7 @@ from calib.checks import ImplausibleLogError
 from calib.errors import EXPECTED_ERRORS, NotConvergedError
 from calib.fleet_dates import log_date
 from calib.fleet_logs import FleetLog
+from calib.fleet_store import COLUMNS, NOT_TASK_COLUMNS
 from calib.job import EstimateJob, run_estimate
 from calib.methods import MethodUnsupportedError
 from calib.robot_config import RobotOptions
@@ -29,20 +30,7 @@ __all__ = ["BATCH_METHODS", "TASK_COLUMNS", "calibrate_log", "task_payload"]
 BATCH_METHODS: tuple[str, ...] = ("auto", "mrac", "lsq")
 """Methods ``calib batch`` runs (one estimate, so one row, per log)."""
 
-TASK_COLUMNS: tuple[str, ...] = (
-    "start_ns",
-    "date_source",
-    "c_left",
-    "c_right",
-    "ratio",
-    "ratio_low",
-    "ratio_high",
-    "sigma_over_crlb",
-    "verdict",
-    "reason",
-    "tool_version",
-    "duration_s",
-)
+TASK_COLUMNS: tuple[str, ...] = tuple(c for c in COLUMNS if c not in NOT_TASK_COLUMNS)
 """The keys of :func:`calibrate_log`'s result: the row without the coordinator's columns
 (key, robot id, log path, ``finished_ns``)."""
 
@@ -96,6 +84,11 @@ def _estimate(task: Mapping[str, Any]) -> dict[str, Any]:
     if r is None:  # pragma: no cover - one method always gives its result
         return _no_estimate("not_converged", outcome.why or "no estimate")
     low, high = (bound / r.c_left for bound in r.ci95)
+    said = dict.fromkeys(
+        f"warning: {' '.join(w.split())}"
+        for w in (*outcome.robot_warnings, *outcome.read_warnings, *r.warnings)
+    )
+    verdict_reason = "" if r.converged else " ".join(r.reason.split()) or "not converged"
     return {
         "c_left": _num(r.c_left),
         "c_right": _num(r.c_right),
@@ -104,7 +97,7 @@ def _estimate(task: Mapping[str, Any]) -> dict[str, Any]:
         "ratio_high": _num(high),
         "sigma_over_crlb": _num(r.sigma_over_crlb),
         "verdict": "converged" if r.converged else "not_converged",
-        "reason": "" if r.converged else " ".join(r.reason.split()) or "not converged",
+        "reason": "; ".join(filter(None, (verdict_reason, *said))),
     }
 
 
@@ -120,7 +113,9 @@ def calibrate_log(task: Mapping[str, Any]) -> dict[str, Any]:
         (None when there is none), ``sigma_over_crlb`` (None when unknown), the ``verdict``
         (``converged``, ``not_converged``, ``refused`` by a plausibility check or by the
         method, ``failed``)
-        with its one-line ``reason`` (empty when converged), the tool version and the task's
+        with its one-line ``reason`` (empty when converged without a warning; the estimate's
+        warnings, such as the built-in geometry's, follow as ``warning: ...`` parts joined
+        by ``; ``), the tool version and the task's
         wall time ``duration_s`` (s).
     """
     from calib import __version__  # noqa: PLC0415 - the package's version, as gain files say

@@ -279,11 +279,8 @@ def batch(
             bar.close()
         exported = None
         if export is not None and store is not None:
-            conn = open_store(store)
-            try:
+            with open_store(store, "read" if summary is None else "create") as conn:
                 exported = export_parquet(conn, export)
-            finally:
-                conn.close()
     if as_json:
         doc = summary.as_dict() if summary is not None else {"store": str(store)}
         echo_json({**doc, "export": str(export) if export else None, "exported": exported})

@@ -18,13 +18,8 @@ from calib.fleet_drift import (
     drift_document,
     summary_document,
 )
-from calib.fleet_history import (
-    StoreError,
-    open_store,
-    robot_ids,
-    robot_series,
-    set_baseline,
-)
+from calib.fleet_history import robot_ids, robot_series, set_baseline
+from calib.fleet_store import NotInStoreError, open_store
 
 __all__ = [
     "BoundOpt",
@@ -130,7 +125,7 @@ def _print_table(drifts: list[RobotDrift], bound: float, false_alarm: float) -> 
 
 
 def _set_baselines(db: Path, specs: list[str], method: str | None, quiet: bool) -> None:
-    with open_store(db, write=True) as conn:
+    with open_store(db, "write") as conn:
         for spec in specs:
             robot_id, _, sha = spec.partition("=")
             if not robot_id:
@@ -152,17 +147,19 @@ def _analyse_all(
     db: Path, method: str | None, params: str | None, bound: float, config: DriftConfig
 ) -> list[RobotDrift]:
     drifts = []
-    with open_store(db) as conn:
+    with open_store(db, "read") as conn:
         for robot_id in robot_ids(conn):
             try:
                 series = robot_series(conn, robot_id, method, params)
-            except StoreError:
+            except NotInStoreError:
                 if method is None and params is None:
                     raise
                 continue  # the robot has no calibration of the method asked
             drifts.append(analyse(series, bound, config))
     if not drifts and (method is not None or params is not None):
-        raise StoreError(f"{db}: no robot has calibrations of the method and parameters asked")
+        raise NotInStoreError(
+            f"{db}: no robot has calibrations of the method and parameters asked"
+        )
     return drifts
 
 

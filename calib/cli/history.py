@@ -20,7 +20,8 @@ from calib.cli.common import (
 from calib.cli.drift import BoundOpt, DbOpt, FalseAlarmOpt, MethodOpt, ParamsOpt, change_text
 from calib.drift import DriftConfig
 from calib.fleet_drift import DEFAULT_BOUND, RobotDrift, analyse, history_document, row_document
-from calib.fleet_history import open_store, robot_series
+from calib.fleet_history import robot_series
+from calib.fleet_store import open_store
 
 __all__ = ["history"]
 
@@ -95,7 +96,7 @@ def history(
     """Show a robot's calibrations over time with their intervals (table, JSON or plot)."""
     with reported_errors(), reported_warnings(), timed(verbose, f"history of {robot_id}"):
         config = DriftConfig(false_alarm=false_alarm)
-        with open_store(db) as conn:
+        with open_store(db, "read") as conn:
             series = robot_series(conn, robot_id, method, params)
         d = analyse(series, bound, config)
         if plot is not None:

@@ -1,20 +1,29 @@
-"""A simulated fleet of dated logs with a known truth, for the fleet tests (batch, drift).
+"""The simulated fleets of dated logs with a known truth that every fleet test shares.
 
-The default fleet (:func:`wear_fleet`) is 20 robots of 10 dated 8 m wall runs each (CSV,
-fixed gains, one run a day from 2026-03-01, each robot at its own hour), written by
-``calib simulate``'s library functions with ``--start``: the even-numbered robots' ratio
-wears by 3e-3 over the ten runs (linearly, the sign alternating from one trend robot to the
-next), the odd-numbered ones are steady. Each robot's starting ratio is drawn (seeded) in
-1 +- 4e-3. Logs are ``<folder>/robotNN/wall_KK.csv`` with ``wall_KK.robot.yaml`` beside
-them: the robot id is the folder's name, the date the first stamp.
+The wear fleet (:func:`wear_fleet`, the issue's): 20 robots of 10 dated 12 m fixed-gain wall
+runs each, one run a day from 2026-03-01, each robot at its own hour. The even-numbered
+robots' ratio wears by 3e-3 from their first log to their last (linearly, the sign
+alternating from one trend robot to the next); the odd-numbered ones are steady. Each
+robot's starting ratio is drawn (seeded) in 1 +- 4e-3.
 
-Use :func:`session_fleet` from a session fixture: it generates the fleet once per test
-session (in parallel on a spawn process pool) under the session's base temporary folder,
-and any test module asking for the same spec gets the same folder.
+The step fleet (:func:`step_fleet`): 5 more robots whose ratio jumps once (a wheel or tyre
+change), by 1.5e-3 to 4e-3 of either sign, at a log of their own (8 m runs: 95 %
+half-widths about 3.7e-4).
+
+Every log is written by ``calib simulate wall --no-adapt --start ISO-TIME -o PATH`` as
+``<folder>/robotNN/wall_KK.csv`` with ``wall_KK.robot.yaml`` beside it: the robot id is the
+folder's name, the date the first stamp.
+
+:func:`session_fleet` generates a fleet once per test session (in parallel, on a spawn
+process pool) under the session's base temporary folder, and :func:`session_pool_store`
+calibrates it once with ``calib batch``'s process pool into ``<folder>/calib.db``: the batch
+tests, the drift end-to-end tests and the kill tests all read the same logs and the same
+store.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -25,22 +34,27 @@ from dataclasses import asdict, dataclass
 from datetime import UTC, datetime, timedelta
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
 __all__ = [
     "FleetLogTruth",
-    "RobotSeries",
+    "RobotPlan",
     "SimFleet",
     "make_fleet",
     "session_fleet",
-    "step_series",
+    "session_pool_store",
+    "step_fleet",
+    "store_rows",
     "wear_fleet",
 ]
 
 FLEET_START = datetime(2026, 3, 1, tzinfo=UTC)
+DISTANCE = 12.0
+"""Wall length of every fleet log (m): 95 % half-widths of the ratio about 2e-4."""
 
 
 @dataclass(frozen=True)
-class RobotSeries:
+class RobotPlan:
     """One robot's logs to simulate.
 
     Attributes:
@@ -78,7 +92,7 @@ class SimFleet:
     """A generated fleet: its folder, its logs and robots with their truth."""
 
     folder: Path
-    series: tuple[RobotSeries, ...]
+    series: tuple[RobotPlan, ...]
     logs: tuple[FleetLogTruth, ...]
 
     def robots(self, kind: str) -> frozenset[str]:
@@ -96,8 +110,8 @@ def wear_fleet(
     logs_per_robot: int = 10,
     trend: float = 3e-3,
     seed: int = 2026,
-) -> tuple[RobotSeries, ...]:
-    """The default fleet: even-numbered robots wear by ``trend`` over their logs, odd steady."""
+) -> tuple[RobotPlan, ...]:
+    """The issue's fleet: even-numbered robots wear by ``trend`` over their logs, odd steady."""
     draw = random.Random(seed)
     series = []
     n_trend = 0
@@ -113,45 +127,52 @@ def wear_fleet(
         else:
             ratios = (base,) * logs_per_robot
             kind = "steady"
-        series.append(
-            RobotSeries(f"robot{r:02d}", ratios, _starts(r, logs_per_robot), seeds, kind)
-        )
+        series.append(RobotPlan(f"robot{r:02d}", ratios, _starts(r, logs_per_robot), seeds, kind))
     return tuple(series)
 
 
-def step_series(
-    robot_id: str,
-    base: float,
-    size: float,
-    change_index: int,
-    n_logs: int = 10,
-    seed: int = 7,
-    robot: int = 0,
-) -> RobotSeries:
-    """A robot whose ratio jumps by ``size`` from log ``change_index`` on."""
-    ratios = tuple(base + (size if k >= change_index else 0.0) for k in range(n_logs))
-    seeds = tuple(seed * 10_000 + 5_000 + robot * 100 + k for k in range(n_logs))
-    return RobotSeries(robot_id, ratios, _starts(robot, n_logs), seeds, "step", change_index)
+STEPS = ((3, 4e-3), (4, -2e-3), (5, 1.5e-3), (6, -4e-3), (7, 2.5e-3))
+"""``(first log after the step, its size)`` of each step robot."""
+
+
+def step_fleet(logs_per_robot: int = 10, seed: int = 77) -> tuple[RobotPlan, ...]:
+    """Five robots (``robot21`` .. ``robot25``) whose ratio jumps once (:data:`STEPS`)."""
+    draw = random.Random(seed)
+    series = []
+    for j, (change, size) in enumerate(STEPS):
+        r = 21 + j
+        base = 1.0 + draw.uniform(-4e-3, 4e-3)
+        ratios = tuple(base + (size if k >= change else 0.0) for k in range(logs_per_robot))
+        seeds = tuple(seed * 10_000 + r * 100 + k for k in range(logs_per_robot))
+        plan = RobotPlan(
+            f"robot{r:02d}", ratios, _starts(r, logs_per_robot), seeds, "step", change
+        )
+        series.append(plan)
+    return tuple(series)
 
 
 def _simulate_one(args: tuple[str, float, int, str, float]) -> str:
-    """Worker: one ``calib simulate wall --no-adapt --start ... -o PATH`` run."""
-    from calib.fleet_dates import parse_start
-    from calib.simulation import simulate_scenario, write_simulated_log
+    """Worker: one ``calib simulate wall --no-adapt --start ISO -o PATH`` run."""
+    from typer.testing import CliRunner
+
+    from calib.cli.main import app
 
     path, ratio, seed, start, distance = args
-    report = simulate_scenario("wall", ratio=ratio, distance=distance, seed=seed, adapt=False)
-    write_simulated_log(report, Path(path), start_ns=parse_start(start))
+    command = ["simulate", "wall", "--no-adapt", "--ratio", repr(ratio)]
+    command += ["--distance", f"{distance:g}", "--seed", str(seed), "--start", start]
+    result = CliRunner().invoke(app, [*command, "-o", path, "-q"])
+    if result.exit_code != 0:
+        raise RuntimeError(f"calib {' '.join(command)}: {result.output}")
     return path
 
 
-def _spec_id(series: Sequence[RobotSeries], distance: float) -> str:
+def _spec_id(series: Sequence[RobotPlan], distance: float) -> str:
     text = json.dumps([asdict(s) for s in series] + [distance], sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
 def make_fleet(
-    folder: Path, series: Sequence[RobotSeries], distance: float = 8.0, workers: int = 2
+    folder: Path, series: Sequence[RobotPlan], distance: float = DISTANCE, workers: int = 2
 ) -> SimFleet:
     """Simulate every log of ``series`` under ``folder`` (reused when already complete)."""
     from calib.fleet_dates import parse_start
@@ -181,9 +202,35 @@ def make_fleet(
 
 
 def session_fleet(
-    tmp_path_factory, series: Sequence[RobotSeries] | None = None, distance: float = 8.0
+    tmp_path_factory: Any, series: Sequence[RobotPlan] | None = None, distance: float = DISTANCE
 ) -> SimFleet:
     """The fleet of ``series`` (default :func:`wear_fleet`), generated once per session."""
     chosen = tuple(series) if series is not None else wear_fleet()
     base = tmp_path_factory.getbasetemp()
     return make_fleet(base / f"fleet-{_spec_id(chosen, distance)}", chosen, distance)
+
+
+@functools.cache
+def _pool_batch(folder: Path) -> Any:
+    from calib.fleet_logs import assign_robots, discover_logs
+    from calib.fleet_run import BatchOptions, run_batch
+
+    logs = assign_robots(discover_logs(folder))
+    return run_batch(logs, folder / "calib.db", BatchOptions(workers=2))
+
+
+def session_pool_store(fleet: SimFleet) -> tuple[Path, Any]:
+    """``calib batch --from-dir FOLDER --workers 2`` of the fleet, run once per session.
+
+    Returns:
+        The store (``<folder>/calib.db``) and the first run's ``BatchSummary``.
+    """
+    return fleet.folder / "calib.db", _pool_batch(fleet.folder)
+
+
+def store_rows(db: Path) -> list[dict[str, Any]]:
+    """Every row of the store ``db`` (:func:`calib.fleet_store.read_rows`)."""
+    from calib.fleet_store import open_store, read_rows
+
+    with open_store(db, "read") as conn:
+        return read_rows(conn)

@@ -36,6 +36,7 @@ from calib.fleet_store import (
     read_rows,
 )
 from calib.fleet_tasks import calibrate_log, task_payload
+from tests.calib.fleet_fixture import store_rows
 
 runner = CliRunner()
 
@@ -44,11 +45,7 @@ START_NS = int(datetime(2026, 3, 1, 8, 30, tzinfo=UTC).timestamp()) * 10**9
 
 
 def _rows(db: Path) -> list[dict]:
-    conn = open_store(db)
-    try:
-        return read_rows(conn)
-    finally:
-        conn.close()
+    return store_rows(db)
 
 
 def _simulate(path: Path, *args: str) -> Path:
@@ -209,7 +206,8 @@ def test_bad_fleet_files_are_refused(tmp_path, text, message):
 
 def test_store_schema_is_the_shared_one(tmp_path):
     db = tmp_path / "calib.db"
-    open_store(db).close()
+    with open_store(db):
+        pass
     conn = sqlite3.connect(db)
     assert conn.execute("PRAGMA user_version").fetchone()[0] == 1
     assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
@@ -242,12 +240,12 @@ def test_store_refuses_a_newer_schema_and_a_non_store(tmp_path):
     newer = tmp_path / "newer.db"
     with closing(sqlite3.connect(newer)) as conn:
         conn.execute("PRAGMA user_version = 2")
-    with pytest.raises(StoreError, match="newer"):
-        open_store(newer)
+    with pytest.raises(StoreError, match="newer"), open_store(newer):
+        pass
     text = tmp_path / "text.db"
     text.write_text("hello, this is not a database at all\n" * 100)
-    with pytest.raises(StoreError, match="not a results store"):
-        open_store(text)
+    with pytest.raises(StoreError, match="not a results store"), open_store(text):
+        pass
 
 
 def _row(**over):
@@ -259,7 +257,11 @@ def _row(**over):
 
 
 def test_a_partial_row_writes_nothing(tmp_path):
-    conn = open_store(tmp_path / "calib.db")
+    with open_store(tmp_path / "calib.db") as conn:
+        _partial_rows(conn)
+
+
+def _partial_rows(conn):
     incomplete = _row()
     del incomplete["reason"]
     with pytest.raises(StoreError, match="without reason"):
@@ -270,7 +272,6 @@ def test_a_partial_row_writes_nothing(tmp_path):
     insert_row(conn, _row())
     insert_row(conn, _row(ratio=2.0))  # same key: replaced, not added
     assert [r["ratio"] for r in read_rows(conn)] == [2.0]
-    conn.close()
 
 
 def test_params_are_canonical():
@@ -279,11 +280,11 @@ def test_params_are_canonical():
 
 
 def test_export_gives_the_table_back_to_pandas(tmp_path):
-    conn = open_store(tmp_path / "calib.db")
-    insert_row(conn, _row(log_sha256="a", start_ns=None, c_left=None))
-    insert_row(conn, _row(log_sha256="b", start_ns=1_772_353_800_000_000_123))
     out = tmp_path / "results.parquet"
-    assert export_parquet(conn, out) == 2
+    with open_store(tmp_path / "calib.db") as conn:
+        insert_row(conn, _row(log_sha256="a", start_ns=None, c_left=None))
+        insert_row(conn, _row(log_sha256="b", start_ns=1_772_353_800_000_000_123))
+        assert export_parquet(conn, out) == 2
     frame = pd.read_parquet(out)
     assert list(frame.columns) == list(COLUMNS)
     assert frame["log_sha256"].tolist() == ["a", "b"]
@@ -292,7 +293,6 @@ def test_export_gives_the_table_back_to_pandas(tmp_path):
     exact = pd.read_parquet(out, dtype_backend="numpy_nullable")
     assert int(exact["start_ns"].iloc[1]) == 1_772_353_800_000_000_123
     assert frame["c_left"].isna().tolist() == [True, False]
-    conn.close()
 
 
 # --- the task and a small batch --------------------------------------------------------

@@ -1,4 +1,8 @@
-"""200 dated logs of 20 robots: the process pool and a Dask LocalCluster give one table."""
+"""200 dated logs of 20 robots: the process pool and a Dask LocalCluster give one table.
+
+The fleet and its pool store are tests/calib/fleet_fixture.py's, shared with the drift
+end-to-end tests (tests/calib/test_drift_fleet.py).
+"""
 
 from __future__ import annotations
 
@@ -9,8 +13,8 @@ import pytest
 
 from calib.fleet_logs import assign_robots, discover_logs
 from calib.fleet_run import BatchOptions, run_batch
-from calib.fleet_store import COLUMNS, KEY_COLUMNS, TIMING_COLUMNS, open_store, read_rows
-from tests.calib.fleet_fixture import SimFleet, session_fleet
+from calib.fleet_store import COLUMNS, KEY_COLUMNS, TIMING_COLUMNS
+from tests.calib.fleet_fixture import SimFleet, session_fleet, session_pool_store, store_rows
 
 pytestmark = pytest.mark.slow
 
@@ -22,25 +26,15 @@ def fleet(tmp_path_factory) -> SimFleet:
     return session_fleet(tmp_path_factory)
 
 
-def _rows(db: Path) -> list[dict]:
-    conn = open_store(db)
-    try:
-        return read_rows(conn)
-    finally:
-        conn.close()
-
-
 @pytest.fixture(scope="session")
-def pool_store(fleet, tmp_path_factory):
-    db = tmp_path_factory.mktemp("fleet-pool") / "calib.db"
-    summary = run_batch(assign_robots(discover_logs(fleet.folder)), db, BatchOptions(workers=2))
-    return db, summary
+def pool_store(fleet) -> tuple[Path, object]:
+    return session_pool_store(fleet)
 
 
 def test_pool_rows_match_the_fleet_truth(fleet, pool_store):
     db, summary = pool_store
     assert (summary.logs, summary.computed, summary.skipped) == (200, 200, 0)
-    rows = _rows(db)
+    rows = store_rows(db)
     truth = {str(t.path.resolve()): t for t in fleet.logs}
     assert sorted(r["log_path"] for r in rows) == sorted(truth)
     assert len(fleet.robots("trend")) == len(fleet.robots("steady")) == 10
@@ -61,7 +55,7 @@ def test_a_local_dask_cluster_gives_the_pool_table(fleet, pool_store, tmp_path):
     options = BatchOptions(workers=2, dask="local")
     summary = run_batch(assign_robots(discover_logs(fleet.folder)), dask_db, options)
     assert (summary.executor, summary.computed) == ("dask-local", 200)
-    pool, dask = _rows(db), _rows(dask_db)
+    pool, dask = store_rows(db), store_rows(dask_db)
     assert [tuple(r[c] for c in KEY_COLUMNS) for r in pool] == [
         tuple(r[c] for c in KEY_COLUMNS) for r in dask
     ]
@@ -77,7 +71,7 @@ def test_a_local_dask_cluster_gives_the_pool_table(fleet, pool_store, tmp_path):
 
 def test_a_second_batch_computes_nothing(fleet, pool_store):
     db, _ = pool_store
-    before = _rows(db)
+    before = store_rows(db)
     again = run_batch(assign_robots(discover_logs(fleet.folder)), db, BatchOptions(workers=2))
     assert (again.computed, again.skipped, again.duplicates) == (0, 200, 0)
-    assert _rows(db) == before  # timing columns included: nothing was rewritten
+    assert store_rows(db) == before  # timing columns included: nothing was rewritten

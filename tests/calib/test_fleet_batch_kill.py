@@ -14,8 +14,8 @@ import pytest
 
 from calib.fleet_logs import assign_robots, discover_logs
 from calib.fleet_run import BatchOptions, run_batch
-from calib.fleet_store import COLUMNS, VERDICTS, open_store, read_rows
-from tests.calib.fleet_fixture import SimFleet, session_fleet
+from calib.fleet_store import COLUMNS, VERDICTS
+from tests.calib.fleet_fixture import SimFleet, session_fleet, store_rows
 
 pytestmark = pytest.mark.slow
 
@@ -115,11 +115,7 @@ def test_a_killed_batch_loses_nothing_and_the_rerun_computes_only_the_rest(fleet
     rerun = run_batch(logs, db, BatchOptions(workers=2))
     assert rerun.skipped == present
     assert rerun.computed == 20 - present  # only the missing logs
-    conn = open_store(db)
-    try:
-        after = read_rows(conn)
-    finally:
-        conn.close()
+    after = store_rows(db)
     assert len(after) == 20
     kept = {r["log_sha256"]: r for r in after}
     for row in rows:  # the rows written before the kill are untouched

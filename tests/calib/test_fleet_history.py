@@ -14,14 +14,8 @@ import pytest
 
 from calib.drift import Z95
 from calib.fleet_drift import analyse, bound_check, drift_document
-from calib.fleet_history import (
-    StoreError,
-    iso_date,
-    open_store,
-    robot_ids,
-    robot_series,
-    set_baseline,
-)
+from calib.fleet_history import ParamsError, iso_date, robot_ids, robot_series, set_baseline
+from calib.fleet_store import NotInStoreError, StoreError, open_store
 from tests.calib.drift_fixture import PARAMS, make_store, row
 
 
@@ -37,7 +31,7 @@ def test_rows_in_date_order_undated_last_and_only_converged_dated_ones_used(tmp_
     rows.append(row("r1", 2, 1.01, verdict="not_converged", reason="too short"))
     rows.append(row("r1", 3, 1.004, log="/logs/undated.csv", start_ns=None))
     db = make_store(tmp_path / "calib.db", rows)
-    with open_store(db) as conn:
+    with open_store(db, "read") as conn:
         series = robot_series(conn, "r1")
     dates = [r.start_ns for r in series.rows]
     assert dates[-1] is None
@@ -50,7 +44,7 @@ def test_rows_in_date_order_undated_last_and_only_converged_dated_ones_used(tmp_
 
 def test_sigma_comes_from_the_interval(tmp_path):
     db = make_store(tmp_path / "calib.db", [row("r1", 0, 1.004, sigma=3e-4)])
-    with open_store(db) as conn:
+    with open_store(db, "read") as conn:
         (only,) = robot_series(conn, "r1").rows
     assert only.sigma == pytest.approx(3e-4)
     assert only.date == "2026-03-02T08:00:00Z"
@@ -65,14 +59,14 @@ def test_method_auto_first_else_the_latest_written(tmp_path):
         *_steady("r2", method="lsq", finished_ns=9),
     ]
     db = make_store(tmp_path / "calib.db", rows)
-    with open_store(db) as conn:
+    with open_store(db, "read") as conn:
         assert robot_series(conn, "r1").method == "auto"
         assert robot_series(conn, "r2").method == "lsq"
         assert robot_series(conn, "r2", method="mrac").method == "mrac"
         assert robot_series(conn, "r2").methods == ("lsq", "mrac")
-        with pytest.raises(StoreError, match=r"no calibrations of method 'auto'.*lsq, mrac"):
+        with pytest.raises(NotInStoreError, match=r"no calibrations of method 'auto'.*lsq, mrac"):
             robot_series(conn, "r2", method="auto")
-        with pytest.raises(StoreError, match="no calibrations of robot 'r3'"):
+        with pytest.raises(NotInStoreError, match="no calibrations of robot 'r3'"):
             robot_series(conn, "r3")
         assert robot_ids(conn) == ("r1", "r2")
 
@@ -81,15 +75,15 @@ def test_parameters_latest_by_default_or_as_asked(tmp_path):
     other = json.dumps({"gamma": 0.5, "law": "pi"}, sort_keys=True)
     rows = [*_steady("r1", n=3, finished_ns=1), *_steady("r1", n=5, params=other, finished_ns=2)]
     db = make_store(tmp_path / "calib.db", rows)
-    with open_store(db) as conn:
+    with open_store(db, "read") as conn:
         latest = robot_series(conn, "r1")
         assert (latest.params, len(latest.rows)) == (other, 5)
         # the parameters are compared as JSON, not as text
         asked = robot_series(conn, "r1", params='{"law":null,"gamma":null}')
         assert (asked.params, len(asked.rows)) == (PARAMS, 3)
-        with pytest.raises(StoreError, match="not JSON"):
+        with pytest.raises(ParamsError, match="not JSON"):
             robot_series(conn, "r1", params="{law")
-        with pytest.raises(StoreError, match="no auto calibrations with"):
+        with pytest.raises(NotInStoreError, match="no auto calibrations with"):
             robot_series(conn, "r1", params='{"law": "i"}')
 
 
@@ -97,35 +91,38 @@ def test_a_log_calibrated_with_two_robot_files_counts_once(tmp_path):
     old = row("r1", 0, 1.001, robot_sha256="a" * 64, finished_ns=1)
     new = row("r1", 0, 1.002, robot_sha256="b" * 64, finished_ns=2)
     db = make_store(tmp_path / "calib.db", [new, old])
-    with open_store(db) as conn:
+    with open_store(db, "read") as conn:
         (only,) = robot_series(conn, "r1").rows
     assert only.ratio == 1.002
 
 
 def test_a_missing_or_foreign_store_is_refused(tmp_path):
-    with pytest.raises(StoreError, match="no results store"), open_store(tmp_path / "x.db"):
+    with (
+        pytest.raises(StoreError, match="no results store"),
+        open_store(tmp_path / "x.db", "read"),
+    ):
         pass
     assert not (tmp_path / "x.db").exists()  # reading never creates a store
     garbage = tmp_path / "garbage.db"
     garbage.write_bytes(b"not a database at all" * 100)
-    with pytest.raises(StoreError, match="not a results store"), open_store(garbage):
+    with pytest.raises(StoreError, match="not a results store"), open_store(garbage, "read"):
         pass
     future = make_store(tmp_path / "v2.db", [], version=2)
-    with pytest.raises(StoreError, match="user_version 2"), open_store(future):
+    with pytest.raises(StoreError, match="user_version 2"), open_store(future, "read"):
         pass
     empty = tmp_path / "empty.db"
     with sqlite3.connect(empty) as conn:
         conn.execute("PRAGMA user_version = 1")
         conn.execute("CREATE TABLE other (x)")
     conn.close()
-    with pytest.raises(StoreError, match="tables: other"), open_store(empty):
+    with pytest.raises(StoreError, match="tables: other"), open_store(empty, "read"):
         pass
 
 
 def test_reading_leaves_the_store_as_it_was(tmp_path):
     db = make_store(tmp_path / "calib.db", _steady("r1"))
     before = db.read_bytes()
-    with open_store(db) as conn:
+    with open_store(db, "read") as conn:
         robot_series(conn, "r1")
         with pytest.raises(sqlite3.OperationalError, match="readonly"):
             conn.execute("DELETE FROM results")
@@ -135,24 +132,24 @@ def test_reading_leaves_the_store_as_it_was(tmp_path):
 def test_set_baseline_latest_or_by_sha_prefix(tmp_path):
     rows = [*_steady("r1", n=4), row("r1", 40, None, verdict="failed", reason="corrupt")]
     db = make_store(tmp_path / "calib.db", rows)
-    with open_store(db, write=True) as conn:
+    with open_store(db, "write") as conn:
         series = robot_series(conn, "r1")
         latest = set_baseline(conn, series, None, now_ns=123)
         assert latest == series.usable[-1]  # the failed row is later but not usable
         second = series.usable[1]
         assert set_baseline(conn, series, second.log_sha256[:10].upper(), now_ns=456) == second
-        with pytest.raises(StoreError, match="at least 8"):
+        with pytest.raises(NotInStoreError, match="at least 8"):
             set_baseline(conn, series, second.log_sha256[:4], now_ns=1)
-        with pytest.raises(StoreError, match="no auto calibrations of a log"):
+        with pytest.raises(NotInStoreError, match="no auto calibrations of a log"):
             set_baseline(conn, series, "0" * 64, now_ns=1)
         failed = series.rows[-1]
-        with pytest.raises(StoreError, match="is failed: a baseline must be a converged"):
+        with pytest.raises(NotInStoreError, match="is failed: a baseline must be a converged"):
             set_baseline(conn, series, failed.log_sha256, now_ns=1)
     with sqlite3.connect(db) as check:
         stored = check.execute("SELECT robot_id, log_sha256, set_ns FROM baselines").fetchall()
     check.close()
     assert stored == [("r1", second.log_sha256, 456)]
-    with open_store(db) as conn:
+    with open_store(db, "read") as conn:
         assert robot_series(conn, "r1").baseline_sha256 == second.log_sha256
 
 
@@ -161,7 +158,7 @@ def test_set_baseline_creates_the_baselines_table_when_missing(tmp_path):
     with sqlite3.connect(db) as conn:
         conn.execute("DROP TABLE baselines")
     conn.close()
-    with open_store(db, write=True) as conn:
+    with open_store(db, "write") as conn:
         series = robot_series(conn, "r1")
         assert series.baseline_sha256 is None
         set_baseline(conn, series, None, now_ns=1)
@@ -186,9 +183,9 @@ def test_the_bound_is_the_difference_beyond_its_interval():
 def _analysed(tmp_path, rows, robot_id="r1", bound=0.002, baseline=None):
     db = make_store(tmp_path / "calib.db", rows)
     if baseline is not None:
-        with open_store(db, write=True) as conn:
+        with open_store(db, "write") as conn:
             set_baseline(conn, robot_series(conn, robot_id), baseline, now_ns=1)
-    with open_store(db) as conn:
+    with open_store(db, "read") as conn:
         return analyse(robot_series(conn, robot_id), bound)
 
 
@@ -228,7 +225,7 @@ def test_a_baseline_outside_the_series_is_noted_and_the_first_used(tmp_path):
     with sqlite3.connect(db) as conn:
         conn.execute("INSERT INTO baselines VALUES ('r1', ?, 1)", (lsq["log_sha256"],))
     conn.close()
-    with open_store(db) as conn:
+    with open_store(db, "read") as conn:
         d = analyse(robot_series(conn, "r1"), 0.002)
     assert d.baseline_source == "first"
     assert "not among its converged auto calibrations" in d.notes[0]
@@ -272,10 +269,10 @@ def test_a_batch_writing_meanwhile_is_read_as_committed(tmp_path):
             f"INSERT INTO results ({', '.join(new)}) VALUES ({', '.join('?' for _ in new)})",
             tuple(new.values()),
         )
-        with open_store(db) as conn:
+        with open_store(db, "read") as conn:
             assert len(robot_series(conn, "r1").rows) == 4
         writer.execute("COMMIT")
-        with open_store(db) as conn:
+        with open_store(db, "read") as conn:
             assert len(robot_series(conn, "r1").rows) == 5
     finally:
         writer.close()

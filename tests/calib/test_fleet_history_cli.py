@@ -15,7 +15,8 @@ from calib.cli.main import app
 from calib.drift import Z95
 from calib.errors import ExitCode
 from calib.fleet_drift import analyse
-from calib.fleet_history import open_store, robot_series
+from calib.fleet_history import robot_series
+from calib.fleet_store import open_store
 from tests.calib.drift_fixture import make_store, row
 
 runner = CliRunner()
@@ -117,7 +118,7 @@ def test_what_the_plot_draws(history_db):
 
     from calib.fleet_plots import plot_history
 
-    with open_store(history_db) as conn:
+    with open_store(history_db, "read") as conn:
         d = analyse(robot_series(conn, "r1"), 0.002)
     ax = Figure().add_subplot()
     artists = plot_history(ax, d, 0.002)
