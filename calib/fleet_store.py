@@ -152,10 +152,11 @@ def _connect(path: Path, mode: StoreMode) -> sqlite3.Connection:
         raise StoreError(f"{path}: no results store (calib batch writes it)")
     try:
         if mode == "create":
+            path.parent.mkdir(parents=True, exist_ok=True)
             return sqlite3.connect(path, isolation_level=None, timeout=30.0)
         uri = path.resolve().as_uri() + ("?mode=ro" if mode == "read" else "?mode=rw")
         return sqlite3.connect(uri, uri=True, isolation_level=None, timeout=30.0)
-    except sqlite3.Error as err:
+    except (OSError, sqlite3.Error) as err:
         raise StoreError(f"{path}: cannot open the results store ({err})") from err
 
 
@@ -194,7 +195,8 @@ def open_store(path: Path, mode: StoreMode = "create") -> Iterator[sqlite3.Conne
 
     Args:
         path: The SQLite file.
-        mode: ``read``, ``write`` or ``create`` (see :data:`StoreMode`).
+        mode: ``read``, ``write`` or ``create`` (see :data:`StoreMode`; ``create`` also
+            makes the missing folders on the path).
 
     Raises:
         StoreError: No such file (``read``, ``write``), not an SQLite file, a store of

@@ -24,15 +24,19 @@ from calib.cli.robot_options import robot_options
 from calib.errors import ExitCode
 from calib.robot_config import DEFAULTS_WARNING, RobotOptions
 from formats.gains import write_gains
+from tests.calib.drift_fixture import make_store, row
 from tests.formats.test_gains import GAINS
 from tests.formats.test_urdf import TB3 as TURTLEBOT3_URDF
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[2]
 COMMANDS = (
+    "batch",
     "compare",
+    "drift",
     "estimate",
     "export",
+    "history",
     "inspect",
     "plan",
     "replay",
@@ -386,6 +390,28 @@ def test_plan_and_simulate_json(tmp_path):
     }
 
 
+def test_json_of_the_fleet_commands(short_log, tmp_path):
+    steady, _ = _stores(tmp_path)
+    db = tmp_path / "batch.db"
+    batch = runner.invoke(app, ["batch", str(short_log), "--workers", "1", "--db", str(db)])
+    assert batch.exit_code == ExitCode.OK, batch.output
+    for args, kinds in (
+        (["batch", str(short_log), "--db", str(db)], None),  # one object: the summary
+        (["history", "--robot-id", "r1", "--db", steady], ["calibration"] * 6 + ["summary"]),
+        (["drift", "--db", steady], ["robot", "summary"]),
+    ):
+        result = runner.invoke(app, [*args, "--json", "-q"])
+        assert result.exit_code == ExitCode.OK, result.output
+        docs = _lines(result)
+        assert all(d["schema_version"] == 1 for d in docs)
+        if kinds is None:
+            (doc,) = docs
+            assert "kind" not in doc
+            assert (doc["logs"], doc["skipped"], doc["computed"]) == (1, 1, 0)
+        else:
+            assert [d["kind"] for d in docs] == kinds
+
+
 # exit codes: one test per code per command family
 
 
@@ -407,6 +433,16 @@ def _worse_gains(tmp_path):
     return path
 
 
+def _stores(tmp_path):
+    """A store of a steady robot, and one of a robot whose ratio jumped by 5e-3."""
+    steady = [row("r1", d, 1.002) for d in range(6)]
+    jumped = [row("r1", d, 1.002 + (5e-3 if d >= 3 else 0.0)) for d in range(6)]
+    return (
+        str(make_store(tmp_path / "steady.db", steady)),
+        str(make_store(tmp_path / "jumped.db", jumped)),
+    )
+
+
 def _family_cases(wall_log, short_log, tmp_path):
     missing = str(tmp_path / "missing.csv")
     garbage = tmp_path / "garbage.csv"
@@ -417,6 +453,8 @@ def _family_cases(wall_log, short_log, tmp_path):
     write_gains(unconverged, replace(GAINS, converged=False, reason="too short"))
     log, pdf = str(wall_log), str(tmp_path / "r.pdf")
     robot = str(ROOT / "sample_logs" / "robot.yaml")
+    steady, jumped = _stores(tmp_path)
+    store = tmp_path / "batch" / "calib.db"
     return {
         "estimate": {
             ExitCode.OK: ["estimate", log],
@@ -468,6 +506,22 @@ def _family_cases(wall_log, short_log, tmp_path):
                 "1e-9",
             ],
         },
+        "batch": {
+            ExitCode.OK: ["batch", str(short_log), "--workers", "1", "--db", str(store)],
+            ExitCode.USAGE: ["batch", log, "--pattern", "*.csv"],
+            ExitCode.INVALID_INPUT: ["batch", "--db", str(garbage), "--export", pdf],
+        },
+        "history": {
+            ExitCode.OK: ["history", "--robot-id", "r1", "--db", steady],
+            ExitCode.USAGE: ["history", "--db", steady],
+            ExitCode.INVALID_INPUT: ["history", "--robot-id", "r1", "--db", missing],
+        },
+        "drift": {
+            ExitCode.OK: ["drift", "--db", steady],
+            ExitCode.USAGE: ["drift", "--db", steady, "--bound", "0"],
+            ExitCode.INVALID_INPUT: ["drift", "--db", missing],
+            ExitCode.DRIFT: ["drift", "--db", jumped],
+        },
         "simulate": {
             ExitCode.OK: ["simulate", "wall", "--distance", "1"],
             ExitCode.USAGE: ["simulate", "spiral"],
@@ -488,6 +542,9 @@ FAMILY_CODES = [
         "export": (0, 2, 3),
         "plan": (0, 2, 3),
         "simulate": (0, 2, 3),
+        "batch": (0, 2, 3),
+        "history": (0, 2, 3),
+        "drift": (0, 2, 3, 5),
     }.items()
     for code in codes
 ]
@@ -509,6 +566,7 @@ def test_exit_code_of_each_command_family(wall_log, short_log, tmp_path, family,
         ExitCode.NOT_CONVERGED: "calib: not converged: "
         if family == "estimate"
         else "calib: worse: ",
+        ExitCode.DRIFT: "calib: drift: r1: ",
     }[ExitCode(code)]
     assert errors[0].startswith(prefix), result.stderr
 
