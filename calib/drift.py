@@ -45,6 +45,7 @@ __all__ = [
     "Change",
     "DriftConfig",
     "DriftConfigError",
+    "LikelihoodTest",
     "Shift",
     "Trend",
     "detect_change",
@@ -107,8 +108,28 @@ class DriftConfig:
             raise DriftConfigError("at least 100 Monte-Carlo replicates")
 
 
-@dataclass(frozen=True)
-class Shift:
+@dataclass(frozen=True, kw_only=True)
+class LikelihoodTest:
+    """A test's statistic against its alarm threshold.
+
+    Attributes:
+        statistic: ``2 log LR`` (chi-square(1) for the trend).
+        threshold: Its alarm threshold at ``false_alarm / 2``.
+        p_value: Its p-value.
+    """
+
+    statistic: float
+    threshold: float
+    p_value: float
+
+    @property
+    def alarm(self) -> bool:
+        """Whether the statistic exceeds its threshold."""
+        return self.statistic > self.threshold
+
+
+@dataclass(frozen=True, kw_only=True)
+class Shift(LikelihoodTest):
     """The best level shift of a series.
 
     Attributes:
@@ -127,18 +148,10 @@ class Shift:
     after: float
     size: float
     size_sigma: float
-    statistic: float
-    threshold: float
-    p_value: float
-
-    @property
-    def alarm(self) -> bool:
-        """Whether the statistic exceeds its threshold."""
-        return self.statistic > self.threshold
 
 
-@dataclass(frozen=True)
-class Trend:
+@dataclass(frozen=True, kw_only=True)
+class Trend(LikelihoodTest):
     """The weighted least-squares linear trend of a series.
 
     Attributes:
@@ -159,14 +172,6 @@ class Trend:
     total_sigma: float
     start: float
     end: float
-    statistic: float
-    threshold: float
-    p_value: float
-
-    @property
-    def alarm(self) -> bool:
-        """Whether the statistic exceeds its threshold."""
-        return self.statistic > self.threshold
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ class ExitCode(IntEnum):
     NOT_CONVERGED = 4
     """Not converged, not enough data, or refused by a check (validate: worse)."""
     DRIFT = 5
-    """Drift beyond its bound (reserved for the fleet commands; no command exits 5 yet)."""
+    """Drift beyond its bound (``calib drift``: a robot's latest ratio left its bound)."""
 
 
 class CalibError(Exception):

@@ -20,8 +20,8 @@ from __future__ import annotations
 import json
 import math
 import sqlite3
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
 from datetime import UTC, datetime
 from typing import Any
 
@@ -48,6 +48,19 @@ class ParamsError(CalibError, ValueError):
 
 def _float(value: Any) -> float:
     return float(value) if value is not None else math.nan
+
+
+def _int_or_none(value: Any) -> int | None:
+    return int(value) if value is not None else None
+
+
+_CONVERT: dict[str, Callable[[Any], Any]] = {
+    "str": str,
+    "float": _float,
+    "int": int,
+    "int | None": _int_or_none,
+}
+"""How a stored value becomes a :class:`StoreRow` field, by the field's annotation."""
 
 
 @dataclass(frozen=True)
@@ -91,14 +104,7 @@ class StoreRow:
     @classmethod
     def from_row(cls, row: Mapping[str, Any]) -> StoreRow:
         """A row from :func:`calib.fleet_store.read_rows`' dict (NULL numbers as NaN)."""
-        start = row["start_ns"]
-        fields: dict[str, Any] = {f: str(row[f]) for f in _TEXT}
-        fields.update({f: _float(row[f]) for f in _NUMBERS})
-        fields.update(
-            start_ns=int(start) if start is not None else None,
-            finished_ns=int(row["finished_ns"]),
-        )
-        return cls(**fields)
+        return cls(**{f.name: _CONVERT[str(f.type)](row[f.name]) for f in fields(cls)})
 
     @property
     def sigma(self) -> float:
@@ -119,20 +125,6 @@ class StoreRow:
     def date(self) -> str | None:
         """The log's date as ISO 8601 UTC (None when unknown)."""
         return iso_date(self.start_ns)
-
-
-_TEXT = (
-    "log_sha256",
-    "robot_sha256",
-    "method",
-    "params",
-    "robot_id",
-    "log_path",
-    "date_source",
-    "verdict",
-    "reason",
-)
-_NUMBERS = ("ratio", "ratio_low", "ratio_high", "sigma_over_crlb")
 
 
 def iso_date(ns: int | None) -> str | None:

@@ -87,11 +87,17 @@ def test_json_lines_for_monitoring(fleet_db):
     assert "calib: drift: worn:" in result.stderr  # named on stderr too
 
 
-def test_a_step_is_dated_at_its_first_log(tmp_path):
+def _swapped():
+    """Robot ``swap``: 10 steady logs, then +5e-3 from the seventh on."""
     rows = _robot("swap", n=10, seed=4)
     for r in rows[6:]:
         for key in ("ratio", "ratio_low", "ratio_high"):
             r[key] += 5e-3
+    return rows
+
+
+def test_a_step_is_dated_at_its_first_log(tmp_path):
+    rows = _swapped()
     db = make_store(tmp_path / "calib.db", rows)
     result = runner.invoke(app, ["drift", "--db", str(db), "--json"])
     (doc, _) = _lines(result)
@@ -103,10 +109,7 @@ def test_a_step_is_dated_at_its_first_log(tmp_path):
 
 
 def test_set_baseline_after_a_wheel_change(tmp_path):
-    rows = _robot("swap", n=10, seed=4)
-    for r in rows[6:]:
-        for key in ("ratio", "ratio_low", "ratio_high"):
-            r[key] += 5e-3
+    rows = _swapped()
     db = make_store(tmp_path / "calib.db", rows)
     sha = rows[6]["log_sha256"]
     result = runner.invoke(app, ["drift", "--db", str(db), "--set-baseline", f"swap={sha[:8]}"])
