@@ -8,15 +8,16 @@ transaction.
 
 A robot's series is one row per log: of one method (``--method``, else ``auto`` when the robot
 has it, else the method of its most recently written row) and one parameter set (``--params``,
-else that of the method's most recently written row) and one robot file (that of the most
-recently written of those rows: a series never mixes two robot files' geometry; the logs
-calibrated only with another robot file are left out, and the series' notes say how many).
+else that of the method's most recently written row); a log calibrated with several robot
+files counts once, by its most recently written row, and the series' notes say when a robot
+file shared by several logs changed along the series (the ratio may move with it).
 Rows are ordered by the log's date (``start_ns``), then its SHA-256; rows without a date
 come last and are left out of the statistics.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import sqlite3
@@ -220,26 +221,14 @@ def robot_series(
     else:
         newest = max(rows, key=lambda r: (r.finished_ns, r.log_sha256)).params
         rows = [r for r in rows if r.params == newest]
-    robot_file = max(rows, key=lambda r: (r.finished_ns, r.log_sha256)).robot_sha256
-    logs = {r.log_sha256 for r in rows}
-    by_log = {r.log_sha256: r for r in rows if r.robot_sha256 == robot_file}
+    by_log: dict[str, StoreRow] = {}
+    for r in sorted(rows, key=lambda r: (r.finished_ns, r.robot_sha256)):
+        by_log[r.log_sha256] = r  # the most recently written row of each log wins
     ordered = sorted(
         by_log.values(),
         key=lambda r: (r.start_ns is None, r.start_ns or 0, r.log_sha256),
     )
-    notes = []
-    if len(logs) > len(by_log):
-        notes.append(
-            f"{len(logs) - len(by_log)} of {robot_id}'s logs were calibrated only with "
-            f"another robot file than its latest calibration's "
-            f"({robot_file[:12] or 'the built-in geometry'}): left out (calib batch with "
-            "the current robot file calibrates them)"
-        )
-    if not robot_file:
-        notes.append(
-            f"{robot_id}'s calibrations ran on the built-in geometry (no robot file): "
-            "they are only as right as its wheelbase and wheel diameter"
-        )
+    notes = _robot_file_notes(robot_id, ordered)
     return RobotSeries(
         robot_id=robot_id,
         method=chosen,
@@ -249,6 +238,36 @@ def robot_series(
         methods=methods,
         notes=tuple(notes),
     )
+
+
+def _robot_file_notes(robot_id: str, ordered: list[StoreRow]) -> list[str]:
+    """What the series' robot files say: a shared robot file that changed, the defaults.
+
+    A robot file per log (``<stem>.robot.yaml`` beside each) is no change; a robot file
+    shared by several logs and then another one is: the ratio may move with it.
+    """
+    notes = []
+    files = [r.robot_sha256 for r in ordered]
+    if 1 < len(set(files)) < len(files):
+        changes = [
+            r.date or "undated"
+            for prev, r in itertools.pairwise(ordered)
+            if r.robot_sha256 != prev.robot_sha256
+        ]
+        shown = ", ".join(changes[:3]) + (", ..." if len(changes) > 3 else "")
+        notes.append(
+            f"{robot_id}'s series was calibrated with {len(set(files))} robot files (another "
+            f"from {shown}): a change of robot file can look like a change of the ratio; "
+            "calib batch with the current robot file over the older logs makes one series"
+        )
+    defaults = files.count("")
+    if defaults:
+        notes.append(
+            f"{defaults} of {robot_id}'s {len(files)} calibrations ran on the built-in "
+            "geometry (no robot file): they are only as right as its wheelbase and wheel "
+            "diameter"
+        )
+    return notes
 
 
 def _baseline_of(conn: sqlite3.Connection, robot_id: str) -> str | None:

@@ -26,9 +26,9 @@ def _lines(result):
     return [json.loads(line) for line in result.stdout.splitlines()]
 
 
-def test_a_robot_file_change_is_not_read_as_drift(tmp_path):
+def test_a_robot_file_change_is_said(tmp_path):
     # Logs 0-4 calibrated with the old robot file, 5-9 with a corrected one that reads
-    # 4e-3 higher: one series of both would be a step beyond the bound.
+    # 4e-3 higher: the step is in the data, and the note says the robot file changed there.
     rows = [
         row("r1", d, 1.000, robot_sha256=OLD_ROBOT if d < 5 else NEW_ROBOT, finished_ns=d + 1)
         for d in range(10)
@@ -36,19 +36,27 @@ def test_a_robot_file_change_is_not_read_as_drift(tmp_path):
     for r in rows[5:]:
         for key in ("ratio", "ratio_low", "ratio_high"):
             r[key] += 4e-3
-    db = make_store(tmp_path / "calib.db", rows)
+    # log 0 recalibrated with the new robot file: it counts once, by the newer row
+    again = row("r1", 0, 1.004, robot_sha256=NEW_ROBOT, finished_ns=20)
+    db = make_store(tmp_path / "calib.db", [*rows, again])
     result = runner.invoke(app, ["drift", "--db", str(db), "--json"])
-    assert result.exit_code == ExitCode.OK, result.output
-    doc, summary = _lines(result)
-    assert summary["beyond_bound"] == []
-    assert doc["n_rows"] == 5  # the new robot file's logs only
-    assert doc["baseline"]["log_sha256"] == rows[5]["log_sha256"]
+    doc, _ = _lines(result)
+    assert doc["n_rows"] == 10
+    assert doc["change"]["kind"] == "shift"
     (note,) = doc["notes"]
-    assert "5 of r1's logs were calibrated only with another robot file" in note
+    assert "r1's series was calibrated with 2 robot files (another from" in note
+    assert "2026-03-03T08:00:00Z" in note  # the new file replaced log 0's, then from day 5
+    assert "2026-03-07T08:00:00Z" in note
     text = runner.invoke(app, ["history", "--db", str(db), "--robot-id", "r1"])
     assert text.exit_code == ExitCode.OK, text.output
-    assert "5 calibrations" in text.stdout
-    assert "note: 5 of r1's logs were calibrated only with another robot file" in text.stdout
+    assert "note: r1's series was calibrated with 2 robot files" in text.stdout
+
+
+def test_a_robot_file_per_log_is_no_change(tmp_path):
+    rows = [row("r1", d, 1.000, robot_sha256=f"{d:064d}") for d in range(5)]
+    db = make_store(tmp_path / "calib.db", rows)
+    doc, _ = _lines(runner.invoke(app, ["drift", "--db", str(db), "--json"]))
+    assert doc["notes"] == []
 
 
 def test_a_robot_with_only_failed_rows(tmp_path):
@@ -111,4 +119,6 @@ def test_a_batch_on_the_built_in_geometry_says_so_in_its_rows(wall_log, tmp_path
     assert summary.problems == ((str(log), "converged", done["reason"]),)
     drift = runner.invoke(app, ["drift", "--db", str(db), "--json"])
     doc, _ = _lines(drift)
-    assert any("ran on the built-in geometry (no robot file)" in n for n in doc["notes"])
+    assert (
+        "1 of r9's 1 calibrations ran on the built-in geometry (no robot file)" in doc["notes"][0]
+    )
