@@ -1,60 +1,67 @@
 """The fleet results store, read: each robot's calibrations in date order.
 
-The store is the SQLite file ``calib batch`` writes (schema version 1, described in the
-README's fleet section): a ``results`` table, one row per (log, robot file, method,
-parameters), and a ``baselines`` table naming each robot's baseline row. This module only
-reads it, except :func:`set_baseline`, which writes one ``baselines`` row in a transaction.
+The store is the SQLite file ``calib batch`` writes (:mod:`calib.fleet_store`, opened with
+its :func:`~calib.fleet_store.open_store`): a ``results`` table, one row per (log, robot
+file, method, parameters), and a ``baselines`` table naming each robot's baseline row. This
+module only reads it, except :func:`set_baseline`, which writes one ``baselines`` row in a
+transaction.
 
 A robot's series is one row per log: of one method (``--method``, else ``auto`` when the robot
 has it, else the method of its most recently written row) and one parameter set (``--params``,
 else that of the method's most recently written row); a log calibrated with several robot
-files counts once, by its most recently written row. Rows are ordered by the log's date
-(``start_ns``), then its SHA-256; rows without a date come last and are left out of the
-statistics.
+files counts once, by its most recently written row, and the series' notes say when a robot
+file shared by several logs changed along the series (the ratio may move with it).
+Rows are ordered by the log's date (``start_ns``), then its SHA-256; rows without a date
+come last and are left out of the statistics.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import sqlite3
-from collections.abc import Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
 from datetime import UTC, datetime
-from pathlib import Path
 from typing import Any
 
 from calib.drift import Z95
-from calib.errors import CalibError
+from calib.errors import CalibError, ExitCode
+from calib.fleet_store import NotInStoreError, read_rows
 
 __all__ = [
-    "STORE_VERSION",
+    "ParamsError",
     "RobotSeries",
-    "StoreError",
     "StoreRow",
     "iso_date",
-    "open_store",
     "robot_ids",
     "robot_series",
     "set_baseline",
 ]
 
-STORE_VERSION = 1
-"""``PRAGMA user_version`` of the results store this module reads."""
 
-_COLUMNS = (
-    "log_sha256, robot_sha256, method, params, robot_id, log_path, start_ns, date_source, "
-    "ratio, ratio_low, ratio_high, sigma_over_crlb, verdict, reason, finished_ns"
-)
+class ParamsError(CalibError, ValueError):
+    """``--params`` is not JSON (a usage error)."""
 
-
-class StoreError(CalibError, ValueError):
-    """The results store is missing, not a store, or does not hold what was asked for."""
+    exit_code = ExitCode.USAGE
 
 
 def _float(value: Any) -> float:
     return float(value) if value is not None else math.nan
+
+
+def _int_or_none(value: Any) -> int | None:
+    return int(value) if value is not None else None
+
+
+_CONVERT: dict[str, Callable[[Any], Any]] = {
+    "str": str,
+    "float": _float,
+    "int": int,
+    "int | None": _int_or_none,
+}
+"""How a stored value becomes a :class:`StoreRow` field, by the field's annotation."""
 
 
 @dataclass(frozen=True)
@@ -96,27 +103,9 @@ class StoreRow:
     finished_ns: int
 
     @classmethod
-    def from_record(cls, record: tuple[Any, ...]) -> StoreRow:
-        """A row from the columns of ``_COLUMNS``, in that order."""
-        (sha, robot_sha, method, params, robot_id, path, start, source) = record[:8]
-        ratio, low, high, soc, verdict, reason, finished = record[8:]
-        return cls(
-            log_sha256=str(sha),
-            robot_sha256=str(robot_sha),
-            method=str(method),
-            params=str(params),
-            robot_id=str(robot_id),
-            log_path=str(path),
-            start_ns=int(start) if start is not None else None,
-            date_source=str(source),
-            ratio=_float(ratio),
-            ratio_low=_float(low),
-            ratio_high=_float(high),
-            sigma_over_crlb=_float(soc),
-            verdict=str(verdict),
-            reason=str(reason),
-            finished_ns=int(finished),
-        )
+    def from_row(cls, row: Mapping[str, Any]) -> StoreRow:
+        """A row from :func:`calib.fleet_store.read_rows`' dict (NULL numbers as NaN)."""
+        return cls(**{f.name: _CONVERT[str(f.type)](row[f.name]) for f in fields(cls)})
 
     @property
     def sigma(self) -> float:
@@ -157,6 +146,8 @@ class RobotSeries:
         rows: The rows, by date (undated last).
         baseline_sha256: The log the ``baselines`` table names for this robot, or None.
         methods: Every method the store holds for the robot.
+        notes: What the series left out or rests on (another robot file's logs, the
+            built-in geometry).
     """
 
     robot_id: str
@@ -165,44 +156,12 @@ class RobotSeries:
     rows: tuple[StoreRow, ...]
     baseline_sha256: str | None
     methods: tuple[str, ...]
+    notes: tuple[str, ...] = ()
 
     @property
     def usable(self) -> tuple[StoreRow, ...]:
         """The rows the statistics use (:attr:`StoreRow.usable`), in date order."""
         return tuple(r for r in self.rows if r.usable)
-
-
-@contextmanager
-def open_store(path: Path, *, write: bool = False) -> Iterator[sqlite3.Connection]:
-    """Open the results store ``path`` (read-only unless ``write``) and check its schema.
-
-    Raises:
-        StoreError: No such file, not an SQLite database, another schema version, or no
-            ``results`` table.
-    """
-    if not path.is_file():
-        raise StoreError(f"{path}: no results store (calib batch writes it)")
-    uri = path.resolve().as_uri() + ("?mode=rw" if write else "?mode=ro")
-    try:
-        conn = sqlite3.connect(uri, uri=True, isolation_level=None)
-    except sqlite3.Error as err:
-        raise StoreError(f"{path}: cannot open the results store: {err}") from err
-    try:
-        try:
-            version = int(conn.execute("PRAGMA user_version").fetchone()[0])
-            tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
-        except sqlite3.DatabaseError as err:
-            raise StoreError(f"{path}: not a results store: {err}") from err
-        if version != STORE_VERSION or "results" not in tables:
-            raise StoreError(
-                f"{path}: not a results store of schema version {STORE_VERSION} "
-                f"(user_version {version}, tables: {', '.join(sorted(tables)) or 'none'})"
-            )
-        yield conn
-    except sqlite3.Error as err:
-        raise StoreError(f"{path}: cannot read the results store: {err}") from err
-    finally:
-        conn.close()
 
 
 def robot_ids(conn: sqlite3.Connection) -> tuple[str, ...]:
@@ -236,22 +195,18 @@ def robot_series(
             the method's most recently written row).
 
     Raises:
-        StoreError: No rows for the robot, its method or its parameters; ``params`` is not
-            JSON.
+        NotInStoreError: No rows for the robot, its method or its parameters.
+        ParamsError: ``params`` is not JSON.
     """
-    records = conn.execute(
-        f"SELECT {_COLUMNS} FROM results WHERE robot_id = ?",  # noqa: S608 - constant columns
-        (robot_id,),
-    ).fetchall()
-    rows = [StoreRow.from_record(tuple(r)) for r in records]
+    rows = [StoreRow.from_row(r) for r in read_rows(conn, robot_id)]
     if not rows:
-        raise StoreError(f"no calibrations of robot {robot_id!r} in the store")
+        raise NotInStoreError(f"no calibrations of robot {robot_id!r} in the store")
     methods = tuple(sorted({r.method for r in rows}))
     latest = max(rows, key=lambda r: (r.finished_ns, r.log_sha256))
     chosen = method if method is not None else ("auto" if "auto" in methods else latest.method)
     rows = [r for r in rows if r.method == chosen]
     if not rows:
-        raise StoreError(
+        raise NotInStoreError(
             f"robot {robot_id!r} has no calibrations of method {chosen!r} "
             f"(it has: {', '.join(methods)})"
         )
@@ -259,10 +214,10 @@ def robot_series(
         try:
             wanted = json.loads(params)
         except ValueError as err:
-            raise StoreError(f"--params is not JSON: {err}") from err
+            raise ParamsError(f"--params is not JSON: {err}") from err
         rows = [r for r in rows if _same_params(r.params, wanted)]
         if not rows:
-            raise StoreError(f"robot {robot_id!r} has no {chosen} calibrations with {params}")
+            raise NotInStoreError(f"robot {robot_id!r} has no {chosen} calibrations with {params}")
     else:
         newest = max(rows, key=lambda r: (r.finished_ns, r.log_sha256)).params
         rows = [r for r in rows if r.params == newest]
@@ -273,6 +228,7 @@ def robot_series(
         by_log.values(),
         key=lambda r: (r.start_ns is None, r.start_ns or 0, r.log_sha256),
     )
+    notes = _robot_file_notes(robot_id, ordered)
     return RobotSeries(
         robot_id=robot_id,
         method=chosen,
@@ -280,24 +236,45 @@ def robot_series(
         rows=tuple(ordered),
         baseline_sha256=_baseline_of(conn, robot_id),
         methods=methods,
+        notes=tuple(notes),
     )
 
 
+def _robot_file_notes(robot_id: str, ordered: list[StoreRow]) -> list[str]:
+    """What the series' robot files say: a shared robot file that changed, the defaults.
+
+    A robot file per log (``<stem>.robot.yaml`` beside each) is no change; a robot file
+    shared by several logs and then another one is: the ratio may move with it.
+    """
+    notes = []
+    files = [r.robot_sha256 for r in ordered]
+    if 1 < len(set(files)) < len(files):
+        changes = [
+            r.date or "undated"
+            for prev, r in itertools.pairwise(ordered)
+            if r.robot_sha256 != prev.robot_sha256
+        ]
+        shown = ", ".join(changes[:3]) + (", ..." if len(changes) > 3 else "")
+        notes.append(
+            f"{robot_id}'s series was calibrated with {len(set(files))} robot files (another "
+            f"from {shown}): a change of robot file can look like a change of the ratio; "
+            "calib batch with the current robot file over the older logs makes one series"
+        )
+    defaults = files.count("")
+    if defaults:
+        notes.append(
+            f"{defaults} of {robot_id}'s {len(files)} calibrations ran on the built-in "
+            "geometry (no robot file): they are only as right as its wheelbase and wheel "
+            "diameter"
+        )
+    return notes
+
+
 def _baseline_of(conn: sqlite3.Connection, robot_id: str) -> str | None:
-    tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
-    if "baselines" not in tables:
-        return None
     found = conn.execute(
         "SELECT log_sha256 FROM baselines WHERE robot_id = ?", (robot_id,)
     ).fetchone()
     return str(found[0]) if found is not None else None
-
-
-_BASELINES = """CREATE TABLE IF NOT EXISTS baselines (
-    robot_id    TEXT PRIMARY KEY,
-    log_sha256  TEXT NOT NULL,
-    set_ns      INTEGER NOT NULL
-)"""
 
 
 def set_baseline(
@@ -319,25 +296,25 @@ def set_baseline(
         The baseline row.
 
     Raises:
-        StoreError: No such row among the robot's converged rows, or an ambiguous prefix.
+        NotInStoreError: No such row among the robot's converged rows, or an ambiguous prefix.
     """
     usable = series.usable
     if log_sha256 is None:
         if not usable:
-            raise StoreError(f"robot {series.robot_id!r} has no converged calibration")
+            raise NotInStoreError(f"robot {series.robot_id!r} has no converged calibration")
         row = usable[-1]
     else:
         wanted = log_sha256.strip().lower()
         matches = [r for r in series.rows if len(wanted) >= 8 and r.log_sha256.startswith(wanted)]
         if len(matches) != 1:
-            raise StoreError(
+            raise NotInStoreError(
                 f"robot {series.robot_id!r} has {'no' if not matches else 'several'} "
                 f"{series.method} calibrations of a log whose SHA-256 starts with {wanted!r}"
                 + (" (give at least 8 characters)" if len(wanted) < 8 else "")
             )
         row = matches[0]
         if not row.usable:
-            raise StoreError(
+            raise NotInStoreError(
                 f"robot {series.robot_id!r}: the calibration of {row.log_path} is "
                 f"{row.verdict.replace('_', ' ')}"
                 + ("" if row.start_ns is not None else " (undated)")
@@ -345,7 +322,6 @@ def set_baseline(
             )
     conn.execute("BEGIN IMMEDIATE")
     try:
-        conn.execute(_BASELINES)
         conn.execute(
             "INSERT OR REPLACE INTO baselines (robot_id, log_sha256, set_ns) VALUES (?, ?, ?)",
             (series.robot_id, row.log_sha256, now_ns),
