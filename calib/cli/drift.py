@@ -4,22 +4,20 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from calib.cli.common import Quiet, Verbose, echo_json, reported_errors, reported_warnings, timed
-from calib.drift import DriftConfig
 from calib.errors import ExitCode
-from calib.fleet_drift import (
-    DEFAULT_BOUND,
-    RobotDrift,
-    analyse,
-    drift_document,
-    summary_document,
-)
-from calib.fleet_history import robot_ids, robot_series, set_baseline
-from calib.fleet_store import NotInStoreError, open_store
+
+if TYPE_CHECKING:
+    from calib.drift import DriftConfig
+    from calib.fleet_drift import RobotDrift
+
+DEFAULT_BOUND = 0.002
+"""Default ``--bound`` (the value of :data:`calib.fleet_drift.DEFAULT_BOUND`, kept here so
+that ``calib --help`` loads no numpy; a test checks the two agree)."""
 
 __all__ = [
     "BoundOpt",
@@ -125,6 +123,9 @@ def _print_table(drifts: list[RobotDrift], bound: float, false_alarm: float) -> 
 
 
 def _set_baselines(db: Path, specs: list[str], method: str | None, quiet: bool) -> None:
+    from calib.fleet_history import robot_series, set_baseline  # noqa: PLC0415 - lazy
+    from calib.fleet_store import open_store  # noqa: PLC0415 - lazy
+
     with open_store(db, "write") as conn:
         for spec in specs:
             robot_id, _, sha = spec.partition("=")
@@ -146,6 +147,10 @@ def _set_baselines(db: Path, specs: list[str], method: str | None, quiet: bool) 
 def _analyse_all(
     db: Path, method: str | None, params: str | None, bound: float, config: DriftConfig
 ) -> list[RobotDrift]:
+    from calib.fleet_drift import analyse  # noqa: PLC0415 - lazy numpy
+    from calib.fleet_history import robot_ids, robot_series  # noqa: PLC0415 - lazy
+    from calib.fleet_store import NotInStoreError, open_store  # noqa: PLC0415 - lazy
+
     drifts = []
     with open_store(db, "read") as conn:
         for robot_id in robot_ids(conn):
@@ -198,6 +203,9 @@ def drift(
     verbose: Verbose = False,
 ) -> None:
     """Detect changes in each robot's ratio; exit 5 when one drifted beyond the bound."""
+    from calib.drift import DriftConfig  # noqa: PLC0415 - lazy numpy
+    from calib.fleet_drift import drift_document, summary_document  # noqa: PLC0415 - lazy
+
     with reported_errors(), reported_warnings(), timed(verbose, f"drift of {db}"):
         config = DriftConfig(false_alarm=false_alarm)
         if baseline:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -17,11 +17,18 @@ from calib.cli.common import (
     save_figure,
     timed,
 )
-from calib.cli.drift import BoundOpt, DbOpt, FalseAlarmOpt, MethodOpt, ParamsOpt, change_text
-from calib.drift import DriftConfig
-from calib.fleet_drift import DEFAULT_BOUND, RobotDrift, analyse, history_document, row_document
-from calib.fleet_history import robot_series
-from calib.fleet_store import open_store
+from calib.cli.drift import (
+    DEFAULT_BOUND,
+    BoundOpt,
+    DbOpt,
+    FalseAlarmOpt,
+    MethodOpt,
+    ParamsOpt,
+    change_text,
+)
+
+if TYPE_CHECKING:
+    from calib.fleet_drift import RobotDrift
 
 __all__ = ["history"]
 
@@ -94,6 +101,15 @@ def history(
     verbose: Verbose = False,
 ) -> None:
     """Show a robot's calibrations over time with their intervals (table, JSON or plot)."""
+    from calib.drift import DriftConfig  # noqa: PLC0415 - lazy numpy
+    from calib.fleet_drift import (  # noqa: PLC0415 - lazy numpy
+        analyse,
+        history_document,
+        row_document,
+    )
+    from calib.fleet_history import robot_series  # noqa: PLC0415 - lazy
+    from calib.fleet_store import open_store  # noqa: PLC0415 - lazy
+
     with reported_errors(), reported_warnings(), timed(verbose, f"history of {robot_id}"):
         config = DriftConfig(false_alarm=false_alarm)
         with open_store(db, "read") as conn:

@@ -77,7 +77,10 @@ def test_help_loads_nothing_heavy(tmp_path):
     assert _probe(tmp_path, "cli", "--help") & set(NOT_FOR_HELP) == set()
 
 
-@pytest.mark.parametrize("command", ["estimate", "simulate", "report", "compare", "validate"])
+@pytest.mark.parametrize(
+    "command",
+    ["estimate", "simulate", "report", "compare", "validate", "batch", "history", "drift"],
+)
 def test_a_command_help_loads_nothing_heavy(tmp_path, command):
     assert _probe(tmp_path, "cli", command, "--help") & set(NOT_FOR_HELP) == set()
 
@@ -221,3 +224,10 @@ def test_the_cli_choices_are_the_library_enums():
 
     assert [m.value for m in CliLaw] == [m.value for m in AdaptationLaw]
     assert [m.value for m in CliScenario] == [m.value for m in Scenario]
+
+
+def test_the_cli_drift_bound_is_the_library_default():
+    from calib.cli.drift import DEFAULT_BOUND as CLI_BOUND
+    from calib.fleet_drift import DEFAULT_BOUND
+
+    assert CLI_BOUND == DEFAULT_BOUND
