@@ -16,13 +16,15 @@ checkout (e.g. a venv whose ``.pth`` puts an export of ``main`` first): before a
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+if __package__ in {None, ""}:  # python bench/startup.py
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.timing import run_child
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLE = ROOT / "sample_logs" / "wall_taped.csv"
@@ -50,22 +52,15 @@ CASES: tuple[tuple[str, tuple[str, ...], str, tuple[str, ...]], ...] = (
 def run_once(args: tuple[str, ...], python: str = sys.executable) -> tuple[float, float]:
     """One fresh interpreter running ``args``: (wall time s, peak RSS MB).
 
+    Started through :func:`bench.timing.run_child`'s small launcher: Linux carries the
+    forking process's peak into a child's ``ru_maxrss``, so a child forked from this
+    benchmark would report the benchmark's memory.
+
     Raises:
         RuntimeError: The command failed (its exit status is not 0).
     """
-    start = time.perf_counter()
-    child = subprocess.Popen(
-        [python, *args],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        cwd=_NEUTRAL,  # not a checkout: ``-m`` puts the working folder first on the path
-    )
-    _, status, usage = os.wait4(child.pid, 0)
-    wall = time.perf_counter() - start
-    child.returncode = os.waitstatus_to_exitcode(status)
-    if child.returncode != 0:
-        raise RuntimeError(f"{' '.join(args)} exited with {child.returncode}")
-    return wall, usage.ru_maxrss / 1024.0  # ru_maxrss is in KiB on Linux
+    # not a checkout: ``-m`` puts the working folder first on the path
+    return run_child([python, *args], cwd=str(_NEUTRAL))
 
 
 def measure(repeats: int, against: str | None = None) -> list[dict[str, object]]:

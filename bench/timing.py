@@ -38,8 +38,8 @@ carries over ``exec``): the command is forked from this small interpreter (``pyt
 about 10 MB), not from the benchmark's (which holds logs)."""
 
 
-def run_child(command: Sequence[str]) -> tuple[float, float]:
-    """Run ``command`` to the end: its wall time (s) and peak resident memory (MB).
+def run_child(command: Sequence[str], cwd: str | None = None) -> tuple[float, float]:
+    """Run ``command`` to the end (in ``cwd``): its wall time (s) and peak resident memory (MB).
 
     The peak is the command's own ``ru_maxrss`` (from ``os.wait4`` in :data:`LAUNCHER`).
 
@@ -51,6 +51,7 @@ def run_child(command: Sequence[str]) -> tuple[float, float]:
         capture_output=True,
         text=True,
         check=False,
+        cwd=cwd,
     )
     seconds, kib, code = proc.stdout.split()
     if int(code) != 0 or proc.returncode != 0:
