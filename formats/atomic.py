@@ -55,7 +55,12 @@ def _make_folders(folder: Path, what: Path) -> list[Path]:
         created: list[Path] = []
         try:
             for item in reversed(missing):
-                item.mkdir()
+                try:
+                    item.mkdir()
+                except FileExistsError:
+                    if item.is_dir():  # another process made it meanwhile: not ours
+                        continue
+                    raise
                 created.insert(0, item)
         except OSError:
             _remove_folders(created)
